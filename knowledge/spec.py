@@ -120,6 +120,8 @@ class TaskSpec:
     cycles: int = 1                # most repetitions of the sequence before the task fails
     robot: str | None = None
     world: str | None = None
+    initial_state: dict[str, dict[str, float]] = field(default_factory=dict)
+    # ^ project addition: the objects' state when the task starts, e.g. {drawer: {position: 0.10}}
     source: Path | None = None
 
     def segment(self, segment_id: float) -> SegmentSpec:

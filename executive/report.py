@@ -1,0 +1,68 @@
+"""PNG plots of a run, the counterparts of the seed's figures.
+
+``overview.png`` stacks what Figures 1.3-1.6 show for the adaptive force controller:
+the slide's position (with the desired trajectory and the goal), the feed-forward and
+feedback forces, the mass estimate m^ and the friction estimates theta^ over time.
+Panels appear only for the columns the trace has, so other primitives get what applies.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; no screen needed
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from executive.trace import Trace  # noqa: E402
+
+_PANELS = (
+    ("position (m)", (("x", "x"), ("x_d", "x_d (desired)"), ("true_q", "q (true)"))),
+    ("force (N)", (("feedforward", "feed-forward m^x''_d + Psi^T theta^"), ("feedback", "feedback -K e"),
+                   ("energy_damping", "energy damping -K2 E~ e'"), ("u", "u (command)"))),
+    ("mass estimate m^ (kg)", (("m_hat", "m^"),)),
+    ("friction estimates theta^", (("theta_0", "Coulomb sign(x')"), ("theta_1", "viscous x'"),
+                                   ("theta_2", "drag x'|x'|"), ("theta_3", "sqrt |x'| sign(x')"))),
+    ("energy E~_c (J)", (("E_tilde", "E~_c"),)),
+)
+
+
+def plot_run(trace: Trace, folder: Path, title: str = "") -> list[Path]:
+    """Write the run's PNG plots into ``folder``; returns their paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    names, data = trace.table()
+    if not len(data):
+        return []
+    col = {n: data[:, i] for i, n in enumerate(names)}
+    t = col["t"]
+    panels = [(label, [(col[c], text) for c, text in series if c in col and np.isfinite(col[c]).any()])
+              for label, series in _PANELS]
+    panels = [p for p in panels if p[1]]
+    if not panels:  # a primitive without internals: plot the sensed state
+        panels = [("position (m)", [(col[c], c) for c in ("pos_x", "pos_y", "pos_z")]),
+                  ("force (N)", [(col[c], c) for c in ("force_x", "force_y", "force_z")])]
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 2.2 * len(panels) + 0.6),
+                             squeeze=False)
+    for ax, (label, series) in zip(axes[:, 0], panels):
+        for y, text in series:
+            ax.plot(t, y, label=text, linewidth=1.2)
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    _mark_segments(axes[:, 0], trace)
+    axes[-1, 0].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = folder / "overview.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def _mark_segments(axes, trace: Trace) -> None:
+    for seg in trace.segments[1:]:
+        if seg.rows:
+            for ax in axes:
+                ax.axvline(seg.rows[0][0], color="grey", linestyle=":", linewidth=0.8)

@@ -1,0 +1,72 @@
+"""Building the world a task names, from the object specs in the knowledge base.
+
+This is the one place where knowledge-base object specs become world parameters, so
+``world/`` stays a leaf that knows nothing of specs.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from executive.errors import SetupError
+from knowledge.spec import ObjectSpec, TaskSpec
+from world.scenes import SCENES, build_scene
+from world.slide import SlideParams
+
+#: Extra object fields (``ObjectSpec.extra``) a slide understands.
+SLIDE_EXTRA_FIELDS = ("closing_contact",)
+
+
+class WorldSetupError(SetupError):
+    """The task's world cannot be built from its specs (names the task, object, field)."""
+
+
+def slide_params(obj: ObjectSpec, task: str) -> SlideParams:
+    """A drawer/tray object spec as the world's ``SlideParams``."""
+    where = f"task {task}: object {obj.object}" + (f" ({obj.source})" if obj.source else "")
+    if obj.mass is None or obj.friction is None or obj.travel is None:
+        missing = [f for f in ("mass", "friction", "travel") if getattr(obj, f) is None]
+        raise WorldSetupError(f"{where}: a {obj.kind} needs {', '.join(missing)}; add them to its spec")
+    unknown = sorted(set(obj.extra) - set(SLIDE_EXTRA_FIELDS))
+    if unknown:
+        raise WorldSetupError(f"{where}: unknown field(s) {', '.join(unknown)} for a {obj.kind} "
+                              f"(known extras: {', '.join(SLIDE_EXTRA_FIELDS)})")
+    kwargs: dict[str, Any] = {}
+    contact = obj.extra.get("closing_contact")
+    if contact is not None:
+        if not isinstance(contact, dict) or not set(contact) <= {"force", "zone"}:
+            raise WorldSetupError(f"{where}: closing_contact must be {{force: N, zone: m}}")
+        kwargs["closing_contact"] = float(contact.get("force", 0.0))
+        kwargs["closing_contact_zone"] = float(contact.get("zone", 0.01))
+    try:
+        return SlideParams(
+            name=obj.object, kind=obj.kind, pose=obj.pose, mass=obj.mass, load=obj.load,
+            static_friction=obj.friction.static, coulomb_friction=obj.friction.coulomb,
+            viscous=obj.friction.viscous, stribeck_velocity=obj.friction.stribeck_velocity,
+            travel=obj.travel, **kwargs)
+    except ValueError as exc:
+        raise WorldSetupError(f"{where}: {exc}") from None
+
+
+def build_world(task: TaskSpec, objects: dict[str, ObjectSpec], *, seed: int = 0, **options: Any):
+    """The scene ``task.world`` with the task's objects of interest in it."""
+    if task.world is None:
+        raise WorldSetupError(f"task {task.task}: no 'world:' given (known worlds: {', '.join(SCENES)})")
+    if task.world not in SCENES:
+        raise WorldSetupError(f"task {task.task}: unknown world {task.world!r} "
+                              f"(known worlds: {', '.join(SCENES)})")
+    params = {}
+    for name in task.name:
+        obj = objects[name]
+        if obj.kind not in ("drawer", "tray"):
+            raise WorldSetupError(f"task {task.task}: world {task.world} holds drawers and trays; "
+                                  f"object {name} is a {obj.kind}")
+        params[name] = slide_params(obj, task.task)
+    for name, state in task.initial_state.items():
+        if name not in params or set(state) - {"position"}:
+            raise WorldSetupError(f"task {task.task}: initial_state may give the 'position' (m) of the task's "
+                                  f"drawers and trays ({', '.join(params)}); got {name}: {state}")
+        options.setdefault("initial_position", float(state["position"]))
+    try:
+        return build_scene(task.world, params, seed=seed, **options)
+    except (TypeError, ValueError) as exc:
+        raise WorldSetupError(f"task {task.task}: world {task.world}: {exc}") from None

@@ -1,0 +1,20 @@
+# Open the printer tray loaded with 2.5 kg of paper (Figures 1.5 left, 1.8 right), Case I.
+task: tray_opening_loaded
+name: [printer_tray_loaded]
+sequence: [1]
+world: printer
+robot: lwr
+segments:
+- id: 1.0
+  object: printer_tray_loaded
+  attractor:                 # 10 cm out along the tray's pull axis
+  - [1.0, 0.0, 0.0, 0.10]
+  - [0.0, 1.0, 0.0, 0.00]
+  - [0.0, 0.0, 1.0, 0.00]
+  - [0.0, 0.0, 0.0, 1.00]
+  threshold: 0.005
+  primitive: open_drawer
+  stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}
+  abort: {force_above: {axis: norm, value: 150.0}}
+  timeout: 10.0
+  parameters: {case: I, gamma: 100.0, omega_m: 300.0, omega: 20.0, k2: 5.0, mass_estimate0: 1.0}

@@ -1,0 +1,131 @@
+"""Each stop condition, compiled against a segment context and fed observations."""
+import numpy as np
+import pytest
+
+from executive.conditions import ConditionContext, ConditionError, compile_condition
+from knowledge.spec import Condition
+from world.interface import ObjectState, Observation
+
+DRAWER_POSE = np.array([[0, -1, 0, 0.5], [1, 0, 0, 0.0], [0, 0, 1, 0.4], [0, 0, 0, 1.0]])  # x axis = world y
+
+
+def ctx(**kw):
+    base = dict(t_start=1.0, attractor_position=np.array([0.5, 0.1, 0.4]), threshold=0.002,
+                object_poses={"drawer": DRAWER_POSE}, start_position=np.array([0.5, 0.0, 0.4]),
+                where="task t, segment 1, stop")
+    base.update(kw)
+    return ConditionContext(**base)
+
+
+def obs(t=1.0, p=(0.5, 0.0, 0.4), v=(0.0, 0.0, 0.0), f=(0.0, 0.0, 0.0), area=None):
+    objects = {"drawer": ObjectState(pose=DRAWER_POSE)}
+    if area is not None:
+        objects["dough"] = ObjectState(pose=np.eye(4), area=area)
+    return Observation(t, np.array(p, float), np.array(v, float), np.array(f, float), objects)
+
+
+def test_attractor_reached_uses_segment_threshold_by_default():
+    check = compile_condition(Condition("attractor_reached"), ctx())
+    assert not check(obs(p=(0.5, 0.097, 0.4)), {})
+    assert check(obs(p=(0.5, 0.0985, 0.4)), {})
+
+
+def test_attractor_reached_own_threshold():
+    check = compile_condition(Condition("attractor_reached", {"threshold": 0.01}), ctx())
+    assert check(obs(p=(0.5, 0.092, 0.4)), {})
+    assert not check(obs(p=(0.5, 0.08, 0.4)), {})
+
+
+def test_force_above_and_below_world_axis_and_norm():
+    above = compile_condition(Condition("force_above", {"axis": "z", "value": 5.0}), ctx())
+    below = compile_condition(Condition("force_below", {"axis": "z", "value": 5.0}), ctx())
+    assert above(obs(f=(0, 0, 6.0)), {}) and not below(obs(f=(0, 0, 6.0)), {})
+    assert not above(obs(f=(9.0, 0, 4.0)), {}) and below(obs(f=(9.0, 0, 4.0)), {})
+    norm = compile_condition(Condition("force_above", {"axis": "norm", "value": 5.0}), ctx())
+    assert norm(obs(f=(3.0, 4.0, 0.1)), {})
+
+
+def test_force_in_object_frame():
+    # the drawer's x axis is the world's y axis: a pull along world y is +x in the drawer frame
+    check = compile_condition(Condition("force_above", {"axis": "x", "value": 5.0, "frame": "drawer"}), ctx())
+    assert check(obs(f=(0.0, 6.0, 0.0)), {})
+    assert not check(obs(f=(6.0, 0.0, 0.0)), {})
+
+
+def test_position_past_in_direction_from_start():
+    opening = compile_condition(Condition("position_past", {"axis": "x", "value": 0.10, "object": "drawer"}), ctx())
+    assert not opening(obs(p=(0.5, 0.05, 0.4)), {})
+    assert opening(obs(p=(0.5, 0.101, 0.4)), {})
+    closing = compile_condition(Condition("position_past", {"axis": "x", "value": 0.01, "object": "drawer"}),
+                                ctx(start_position=np.array([0.5, 0.10, 0.4])))
+    assert not closing(obs(p=(0.5, 0.05, 0.4)), {})
+    assert closing(obs(p=(0.5, 0.005, 0.4)), {})
+
+
+def test_speed_below_must_hold_for_its_duration():
+    check = compile_condition(Condition("speed_below", {"value": 0.01, "for": 0.2}), ctx())
+    assert not check(obs(t=1.0, v=(0.0, 0.005, 0)), {})
+    assert not check(obs(t=1.1, v=(0.0, 0.005, 0)), {})
+    assert not check(obs(t=1.15, v=(0.0, 0.05, 0)), {})     # broken: timer restarts
+    assert not check(obs(t=1.2, v=(0.0, 0.001, 0)), {})
+    assert not check(obs(t=1.35, v=(0.0, 0.001, 0)), {})
+    assert check(obs(t=1.4, v=(0.0, 0.001, 0)), {})
+
+
+def test_elapsed_counts_from_segment_start():
+    check = compile_condition(Condition("elapsed", {"seconds": 2.0}), ctx(t_start=1.0))
+    assert not check(obs(t=2.9), {})
+    assert check(obs(t=3.0), {})
+
+
+def test_area_at_least_reads_object_area():
+    check = compile_condition(Condition("area_at_least", {"object": "dough", "value": 0.045}), ctx())
+    assert not check(obs(area=0.02), {})
+    assert check(obs(area=0.046), {})
+    with pytest.raises(ConditionError, match="no area"):
+        check(obs(), {})
+
+
+def test_stable_below_reads_primitive_signal():
+    check = compile_condition(Condition("stable_below", {"log_likelihood": -100.0, "for": 0.0}), ctx())
+    assert check(obs(), {"log_likelihood": -150.0})
+    assert not check(obs(), {"log_likelihood": -50.0})
+    with pytest.raises(ConditionError, match="log_likelihood"):
+        check(obs(), {})
+
+
+def test_all_and_any_evaluate_every_child():
+    leaf_a = Condition("attractor_reached", {"threshold": 0.01})
+    leaf_b = Condition("speed_below", {"value": 0.01, "for": 0.1})
+    both = compile_condition(Condition("all", children=(leaf_a, leaf_b)), ctx())
+    either = compile_condition(Condition("any", children=(leaf_a, leaf_b)), ctx())
+    far_slow = dict(p=(0.5, 0.0, 0.4), v=(0, 0, 0))
+    near_slow = dict(p=(0.5, 0.1, 0.4), v=(0, 0, 0))
+    assert not both(obs(t=1.0, **far_slow), {}) and not either(obs(t=1.0, **far_slow), {})
+    # the speed timer kept running inside both combinators although the first child failed
+    assert either(obs(t=1.1, **far_slow), {})
+    assert both(obs(t=1.1, **near_slow), {})
+    assert "and" in both.describe() and "or" in either.describe()
+
+
+def test_nested_combination():
+    cond = Condition("any", children=(
+        Condition("elapsed", {"seconds": 100.0}),
+        Condition("all", children=(Condition("attractor_reached"), Condition("force_below", {"axis": "norm", "value": 1.0}))),
+    ))
+    check = compile_condition(cond, ctx())
+    assert check(obs(p=(0.5, 0.1, 0.4), f=(0.1, 0, 0)), {})
+    assert not check(obs(p=(0.5, 0.1, 0.4), f=(2.0, 0, 0)), {})
+
+
+@pytest.mark.parametrize("cond, message", [
+    (Condition("force_above", {"axis": "w", "value": 1.0}), "axis must be"),
+    (Condition("force_above", {"axis": "x", "value": "high"}), "must be a number"),
+    (Condition("position_past", {"axis": "x", "value": 0.1, "object": "fridge"}), "not an object of this task"),
+    (Condition("all"), "non-empty"),
+    (Condition("teleported"), "unknown condition"),
+])
+def test_unresolvable_conditions_name_the_segment(cond, message):
+    with pytest.raises(ConditionError, match=message) as err:
+        compile_condition(cond, ctx())
+    assert "task t, segment 1, stop" in str(err.value)
