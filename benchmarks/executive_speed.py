@@ -1,0 +1,81 @@
+"""Benchmark: the drawer world's real-time factor and the executive's overhead per control tick.
+
+Side by side in one run, on the shipped ``drawer_opening`` task (1 kHz control):
+- bare loop: primitive.update + world.step + world.observe only (controller + physics);
+- executive: the same task through ``run_task`` (stop/abort conditions, timeout, trace
+  recording, progress checks).
+The overhead is the difference per tick (target <= 50 us); the real-time factor is the
+executive's (target >= 20x). Repeats each measurement and reports the best (least noisy).
+
+    python benchmarks/executive_speed.py [--seconds 10] [--repeats 5]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from executive.binding import bind_segment  # noqa: E402
+from executive.runner import RunOptions, run_task  # noqa: E402
+from executive.worlds import build_world  # noqa: E402
+from knowledge.loader import load_spec_file  # noqa: E402
+from knowledge.spec import Condition  # noqa: E402
+
+SHIPPED = Path(__file__).resolve().parents[1] / "knowledge" / "shipped" / "drawer"
+
+
+def shipped(seconds: float):
+    (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml")
+    (drawer,) = load_spec_file(SHIPPED / "drawer.yaml")
+    seg = task.segments[0]
+    # the shipped stop and abort stay, and are evaluated every tick; "any" with a long
+    # elapsed makes every run last exactly `seconds` so the two loops do the same work
+    stop = Condition("any", children=(Condition("elapsed", {"seconds": seconds}),
+                                      Condition("all", children=(seg.stop, Condition("elapsed", {"seconds": 1e9})))))
+    seg = dataclasses.replace(seg, stop=stop, timeout=seconds + 1.0)
+    return dataclasses.replace(task, segments=(seg,)), {"drawer": drawer}
+
+
+def bare_loop(task, objects, ticks: int) -> float:
+    world = build_world(task, objects, seed=0)
+    primitive = bind_segment(task, task.segments[0], objects, world).primitive
+    obs = world.observe()
+    primitive.initialise(obs)
+    t0 = time.perf_counter()
+    for _ in range(ticks):
+        command = primitive.update(obs)
+        primitive.internals()
+        world.step(command)
+        obs = world.observe()
+    return time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per run")
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    task, objects = shipped(args.seconds)
+    bare, full, ticks = [], [], 0
+    for _ in range(args.repeats):
+        result = run_task(task, objects, RunOptions(write=False, plots=False))
+        ticks = result.ticks
+        full.append(result.wall_time)
+        bare.append(bare_loop(task, objects, ticks))
+    b, f = min(bare), min(full)
+    sim = ticks * 0.001
+    print(f"drawer_opening, {ticks} ticks at 1 kHz ({sim:g} s simulated), best of {args.repeats}")
+    print(f"{'loop':<34} {'us/tick':>8} {'real-time factor':>17}")
+    print(f"{'controller + physics (bare)':<34} {1e6 * b / ticks:8.1f} {sim / b:16.1f}x")
+    print(f"{'executive (conditions, trace, ...)':<34} {1e6 * f / ticks:8.1f} {sim / f:16.1f}x")
+    print(f"executive overhead per tick: {1e6 * (f - b) / ticks:.1f} us (target <= 50 us); "
+          f"real-time factor {sim / f:.1f}x (target >= 20x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,22 @@
+"""The primitives by name: ``make_primitive(name, **kwargs)`` builds one from plain arguments."""
+from __future__ import annotations
+
+from typing import Any
+
+from primitives.adaptive_force import CloseDrawer, OpenDrawer
+from primitives.base import Primitive
+
+PRIMITIVES: dict[str, type] = {
+    OpenDrawer.name: OpenDrawer,
+    CloseDrawer.name: CloseDrawer,
+}
+
+
+def make_primitive(name: str, **kwargs: Any) -> Primitive:
+    """The primitive called ``name`` built with ``kwargs`` (ValueError if unknown)."""
+    try:
+        cls = PRIMITIVES[name]
+    except KeyError:
+        raise ValueError(f"unknown primitive {name!r}; known primitives: "
+                         f"{', '.join(sorted(PRIMITIVES))}") from None
+    return cls(**kwargs)

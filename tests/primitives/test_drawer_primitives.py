@@ -1,0 +1,161 @@
+"""open_drawer / close_drawer on the DART slide (Stribeck friction, 2-tick delay, noise)."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from primitives.adaptive_force import (INTERNAL_KEYS, AdaptiveGains, CloseDrawer,
+                                       LqrPolicy, OpenDrawer)
+from primitives.registry import PRIMITIVES, make_primitive
+from world.interface import Observation
+from world.scenes import build_scene, example_drawer, example_tray
+
+GOAL = 0.10
+STATIC = 8.0        # example_drawer's breakaway force (N)
+
+
+def run(world, primitive, seconds: float) -> list[dict[str, float]]:
+    obs = world.observe()
+    primitive.initialise(obs)
+    trace = []
+    for _ in range(int(round(seconds / world.dt))):
+        world.step(primitive.update(obs))
+        obs = world.observe()
+        trace.append(world.truth())
+    primitive.terminate("succeeded")
+    return trace
+
+
+def open_drawer(case: str, load: float, seed: int = 0, **kw):
+    world = build_scene("drawer_cabinet", {"drawer": example_drawer(load)}, seed=seed)
+    prim = OpenDrawer(axis=world.axis, origin=world.origin, goal=GOAL, case=case, **kw)
+    trace = run(world, prim, 6.0)
+    return trace, prim.internals()
+
+
+def settled(trace: list[dict[str, float]]) -> bool:
+    last = [s["q"] for s in trace[-500:]]
+    return max(last) - min(last) < 5e-4          # < 0.5 mm over the last 0.5 s
+
+
+@pytest.mark.parametrize("load", [0.0, 5.0])
+def test_case_I_opens_the_drawer_10_cm(load):
+    trace, i = open_drawer("I", load)
+    e = trace[-1]["q"] - GOAL
+    assert settled(trace)
+    assert abs(e) <= STATIC / i["K"] + 1e-3     # the stiction dead band (no integral action)
+    assert abs(e) < 0.006                       # within a few mm
+    assert i["m_hat"] > 1.5                     # the mass estimate grew toward m = 3 + load
+
+
+@pytest.mark.parametrize("load", [0.0, 5.0])
+def test_case_II_opens_the_drawer_10_cm(load):
+    # Case II never adapts m^ (x''_d = 0 in eq. 1.7a), so K = m^(0) omega^2 throughout:
+    # with a nominal 3 kg (drawer + end effector) the stiction band is 8 N / 1200 N/m.
+    trace, i = open_drawer("II", load, gains=AdaptiveGains(mass_estimate0=3.0))
+    e = trace[-1]["q"] - GOAL
+    assert i["m_hat"] == 3.0
+    assert abs(e) <= STATIC / i["K"] + 1e-3
+    assert abs(e) < 0.005
+
+
+@pytest.mark.parametrize("load", [0.0, 5.0])
+def test_case_II_with_the_seed_defaults_stays_in_its_stiction_band(load):
+    trace, i = open_drawer("II", load)
+    assert abs(trace[-1]["q"] - GOAL) <= STATIC / i["K"] + 1e-3    # 2 cm at K = 400
+
+
+@pytest.mark.parametrize("load", [0.0, 5.0])
+def test_pd_baseline_ends_with_the_static_friction_error(load):
+    trace, i = open_drawer("pd", load)
+    e = trace[-1]["q"] - GOAL
+    assert settled(trace)
+    assert i["K"] == pytest.approx(400.0)
+    assert abs(e) <= STATIC / i["K"] + 1e-3
+    assert i["feedforward"] == 0.0 and i["energy_damping"] == 0.0
+
+
+def test_close_tray_pushes_it_home_against_the_closing_contact():
+    world = build_scene("printer", {"tray": example_tray(load=2.5)}, initial_position=0.1)
+    # the attractor 2 cm behind the stop keeps pressing the tray home (seed, Fig. 1.9)
+    prim = CloseDrawer(axis=world.axis, origin=world.origin, goal=-0.02, case="I")
+    trace = run(world, prim, 6.0)
+    assert trace[-1]["q"] < 1e-3
+    assert prim.status == "succeeded"
+
+
+def test_the_lqr_policy_moves_10_cm_in_about_two_seconds():
+    policy = LqrPolicy(1.0)
+    policy.reset(0.0, 0.0, GOAL)
+    states = [policy.advance(1e-3 if k else 0.0) for k in range(4000)]
+    x = np.array([s[0] for s in states])
+    reached = np.flatnonzero(np.abs(x - GOAL) < 0.002)[0] * 1e-3
+    assert 1.0 <= reached <= 2.0
+    assert x.max() <= GOAL + 1e-6                # critically damped: no overshoot
+    # the rollout is exact: independent of the tick length
+    coarse = LqrPolicy(1.0)
+    coarse.reset(0.0, 0.0, GOAL)
+    for _ in range(400):
+        last = coarse.advance(1e-2)
+    assert last[0] == pytest.approx(x[-1], abs=1e-9)
+
+
+def _obs(t: float, x: float, v: float, axis=(0.0, 1.0, 0.0), origin=(1.0, 2.0, 0.5)):
+    a, o = np.asarray(axis), np.asarray(origin)
+    return Observation(t=t, position=o + x * a, velocity=v * a, force=np.zeros(3))
+
+
+def test_primitive_interface_and_internals():
+    prim = make_primitive("open_drawer", axis=[0.0, 2.0, 0.0], origin=[1.0, 2.0, 0.5],
+                          case="II", gains={"k2": 5.0, "mass_estimate0": 2.0})
+    assert prim.name == "open_drawer" and prim.goal == pytest.approx(0.10)
+    with pytest.raises(RuntimeError):
+        prim.update(_obs(0.0, 0.0, 0.0))
+    prim.initialise(_obs(0.0, 0.0, 0.0))
+    cmd = prim.update(_obs(0.001, 0.02, 0.0))
+    np.testing.assert_allclose(cmd.force[[0, 2]], 0.0)      # along the axis only
+    i = prim.internals()
+    assert tuple(i) == INTERNAL_KEYS
+    assert all(type(v) is float for v in i.values())
+    assert i["x"] == pytest.approx(0.02) and i["e"] == pytest.approx(-0.08)
+    assert cmd.force[1] == pytest.approx(i["u"])
+    assert i["u"] == pytest.approx(i["feedforward"] + i["feedback"] + i["energy_damping"])
+    assert make_primitive("close_drawer", axis=(1, 0, 0), origin=(0, 0, 0)).goal == 0.0
+
+
+def test_registry_and_argument_errors():
+    assert set(PRIMITIVES) == {"open_drawer", "close_drawer"}
+    with pytest.raises(ValueError, match="open_drawer"):
+        make_primitive("open_door", axis=(1, 0, 0))
+    with pytest.raises(ValueError, match="known cases"):
+        OpenDrawer(axis=(1, 0, 0), case="III")
+    with pytest.raises(ValueError, match="unknown AdaptiveGains"):
+        OpenDrawer(axis=(1, 0, 0), gains={"gama": 1.0})
+    with pytest.raises(ValueError, match="axis"):
+        OpenDrawer(axis=(0, 0, 0))
+
+
+def test_controller_and_loop_speed():
+    world = build_scene("drawer_cabinet", {"drawer": example_drawer()})
+    prim = OpenDrawer(axis=world.axis, origin=world.origin, case="I")
+    obs = world.observe()
+    prim.initialise(obs)
+    n = 2000
+    best_loop = best_ctrl = float("inf")
+    for _ in range(3):
+        t_ctrl = 0.0
+        t0 = time.perf_counter()
+        for _ in range(n):
+            t1 = time.perf_counter()
+            cmd = prim.update(obs)
+            t_ctrl += time.perf_counter() - t1
+            world.step(cmd)
+            obs = world.observe()
+        best_loop = min(best_loop, (time.perf_counter() - t0) / n)
+        best_ctrl = min(best_ctrl, t_ctrl / n)
+    rtf = world.dt / best_loop
+    print(f"\nopen_drawer.update: {best_ctrl * 1e6:.2f} us; world+controller loop: "
+          f"{best_loop * 1e6:.2f} us a tick = {rtf:.0f}x real time")
+    assert rtf >= 20.0
