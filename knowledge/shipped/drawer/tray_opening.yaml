@@ -12,7 +12,7 @@ segments:
   - [0.0, 1.0, 0.0, 0.00]
   - [0.0, 0.0, 1.0, 0.00]
   - [0.0, 0.0, 0.0, 1.00]
-  threshold: 0.005
+  threshold: 0.010
   primitive: open_drawer
   stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}
   abort: {force_above: {axis: norm, value: 150.0}}
