@@ -186,7 +186,7 @@ _KB_COMMANDS = {"load": _kb_load, "list": _kb_list, "show": _kb_show, "query": _
 
 def _table(rows: list[dict]) -> str:
     cols = list(dict.fromkeys(k for r in rows for k in r))
-    cells = [[str(r.get(c, "")) for c in cols] for r in rows]
+    cells = [["-" if r.get(c) is None else str(r[c]) for c in cols] for r in rows]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
     lines = ["  " + "  ".join(c.ljust(w) for c, w in zip(cols, widths))]
     lines += ["  " + "  ".join(v.ljust(w) for v, w in zip(row, widths)) for row in cells]

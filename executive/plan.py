@@ -19,15 +19,19 @@ def describe_condition(cond: Condition | None, default: str = "") -> str:
 
 def plan_tree(task: TaskSpec) -> str:
     """The task as a tree: repeat-until over a sequence of segment behaviours."""
-    stop = describe_condition(task.stop, default="one pass")
-    lines = [f"[repeat] {task.task}  until {stop}, at most {task.cycles} cycle(s)",
+    if task.stop is None:
+        head = f"[once] {task.task}  (no task stop: one pass of the sequence)"
+    else:
+        head = f"[repeat] {task.task}  until {describe_condition(task.stop)}, at most {task.cycles} cycle(s)"
+    lines = [head,
              f"    objects: {', '.join(task.name)}   world: {task.world}   robot: {task.robot}"]
     if task.phase is not None:
         lines.append(f"    phase by {task.phase.by}, bounds {list(task.phase.bounds)}")
     lines.append(f"    [sequence] {' -> '.join(f'{i:g}' for i in task.sequence)}")
     for seg_id in task.sequence:
         seg = task.segment(seg_id)
-        stop_text = describe_condition(seg.stop, default=f"attractor_reached(threshold={seg.threshold:g})")
+        stop_text = describe_condition(seg.stop, default="attractor_reached()")
+        stop_text += f"  [threshold {seg.threshold:g} m]"
         line = f"        --> {seg.id:g} {primitive_name(seg)} on {seg.object}: until {stop_text}"
         if seg.abort is not None:
             line += f"; abort if {describe_condition(seg.abort)}"

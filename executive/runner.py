@@ -100,12 +100,12 @@ def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions
     world = build_world(task, objects, seed=options.seed, **options.world_options)
     trace = Trace()
     outcomes: list[SegmentOutcome] = []
-    wall0 = time.perf_counter()
     t_task0 = world.t
     trace.event(world.t, "task_started", f"task {task.task} started", seed=options.seed)
     progress.line(f"task {task.task}: {len(task.sequence)} segment(s) per cycle, at most {task.cycles} cycle(s)")
     status, reason, cycle = SUCCEEDED, "", 0
     _preflight(task, objects, world)  # every segment binds and its conditions resolve, before any motion
+    wall0 = time.perf_counter()        # the real-time factor counts the run, not the set-up
     try:
         task_stop = _compile_task_stop(task, objects, world)
         for cycle in range(1, task.cycles + 1):
@@ -119,7 +119,7 @@ def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions
             if status != SUCCEEDED:
                 break
             if task_stop is None:
-                reason = "the sequence ran once without a fault"
+                reason = f"the sequence ran once and all {len(task.sequence)} segment(s) succeeded"
                 break
             obs = world.observe()
             if task_stop(obs, {}):
