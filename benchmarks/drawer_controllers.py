@@ -8,7 +8,10 @@ gets the same time, and reports: reached (final error within the segment thresho
 final error, settling time (last entry into the threshold band), peak force, the final
 m^ and theta^, and the stiction bound F_static / K that explains a residual error.
 
-    python benchmarks/drawer_controllers.py [--duration 6] [--seed 0] [--plot out.png]
+    python benchmarks/drawer_controllers.py [--duration 6] [--seeds 5] [--plot out.png] [--figures DIR]
+
+``--figures DIR`` also writes the counterparts of Appendix A's Figures 1.3 (Case I), 1.4
+(Case II) and 1.5 (PD only): the run plots of the unloaded drawer with medium friction.
 """
 from __future__ import annotations
 
@@ -71,8 +74,9 @@ def measure(result, goal: float, threshold: float) -> dict[str, float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=6.0, help="seconds each run gets (default 6)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, default=5, help="sensor-noise seeds per scenario (default 5)")
     ap.add_argument("--plot", type=Path, help="write a PNG of final errors vs the stiction bound")
+    ap.add_argument("--figures", type=Path, help="write the Case I / Case II / PD run plots here")
     args = ap.parse_args(argv)
 
     rows = []
@@ -82,43 +86,56 @@ def main(argv=None) -> int:
             for cname, case in CONTROLLERS.items():
                 task, objects = scenario(load, friction, case, args.duration)
                 seg = task.segments[0]
-                result = run_task(task, objects, RunOptions(seed=args.seed, write=False, plots=False))
-                m = measure(result, goal=float(seg.attractor[0, 3]), threshold=seg.threshold)
-                m.update(load=load, friction=fname, controller=cname,
-                         reached=abs(m["final_error_mm"]) <= 1e3 * seg.threshold,
-                         bound_mm=1e3 * friction.static / m["K"])
+                runs = []
+                for seed in range(args.seeds):
+                    result = run_task(task, objects, RunOptions(seed=seed, write=False, plots=False))
+                    runs.append(measure(result, goal=float(seg.attractor[0, 3]), threshold=seg.threshold))
+                    if args.figures and seed == 0 and load == 0.0 and fname == "medium":
+                        from executive.report import plot_run
+                        plot_run(result.trace, args.figures / cname.replace(" ", "_"),
+                                 title=f"drawer, {cname}, load 0 kg, medium friction")
+                errors = np.abs([m["final_error_mm"] for m in runs])
+                bounds = np.array([1e3 * friction.static / m["K"] for m in runs])
+                m = dict(runs[0], load=load, friction=fname, controller=cname,
+                         mean_error_mm=float(errors.mean()), max_error_mm=float(errors.max()),
+                         reached=bool(np.all(errors <= 1e3 * seg.threshold)),
+                         bound_mm=float(bounds.min()), explained=bool(np.all(errors <= bounds)))
                 rows.append(m)
                 print(f"[{len(rows):2d}/{total}] load {load} kg, {fname} friction, {cname}: "
-                      f"error {m['final_error_mm']:+.2f} mm", file=sys.stderr)
+                      f"mean |error| {m['mean_error_mm']:.2f} mm", file=sys.stderr)
 
-    header = (f"{'load':>5} {'friction':>8} {'controller':>10} {'reached':>7} {'err mm':>8} {'F_s/K mm':>8} "
-              f"{'settle s':>8} {'peak N':>7} {'m^ kg':>6}  theta^ [coulomb, viscous, drag, sqrt]")
+    print(f"drawer opening 10 cm, {args.duration:g} s per run, {args.seeds} noise seeds per row. "
+          f"reached: every seed ends within the segment threshold ({1e3 * seg.threshold:g} mm); "
+          f"explained: every |error| <= F_static/K; err, settle, peak, m^, theta^ are seed 0's")
+    header = (f"{'load':>5} {'friction':>8} {'controller':>10} {'reached':>7} {'mean|e|':>7} {'max|e|':>7} "
+              f"{'F_s/K':>6} {'explained':>9} {'err mm':>7} {'settle s':>8} {'peak N':>6} {'m^ kg':>6}  "
+              f"theta^ [coulomb, viscous, drag, sqrt]")
     print(header)
     print("-" * len(header))
     for r in rows:
         theta = ", ".join(f"{v:6.2f}" for v in r["theta"])
         settle = "never" if np.isnan(r["settling_s"]) else f"{r['settling_s']:.2f}"
         print(f"{r['load']:5.1f} {r['friction']:>8} {r['controller']:>10} {'yes' if r['reached'] else 'NO':>7} "
-              f"{r['final_error_mm']:+8.2f} {r['bound_mm']:8.2f} {settle:>8} {r['peak_force_N']:7.1f} "
-              f"{r['m_hat']:6.2f}  [{theta}]")
+              f"{r['mean_error_mm']:7.2f} {r['max_error_mm']:7.2f} {r['bound_mm']:6.2f} "
+              f"{'yes' if r['explained'] else 'NO':>9} {r['final_error_mm']:+7.2f} {settle:>8} "
+              f"{r['peak_force_N']:6.1f} {r['m_hat']:6.2f}  [{theta}]")
 
     print()
-    print("side by side: |final error| (mm), adaptive vs PD only")
-    print(f"{'load':>5} {'friction':>8} {'Case I':>8} {'Case II':>8} {'PD only':>8}  adaptive <= PD?")
-    ok_all, reached_all = True, True
+    print(f"side by side: mean |final error| over {args.seeds} seeds (mm), adaptive vs PD only")
+    print(f"{'load':>5} {'friction':>8} {'Case I':>8} {'Case II':>8} {'PD only':>8}  Case I <= PD?  Case II <= PD?")
+    verdict = {"Case I": True, "Case II": True}
     for load in LOADS:
         for fname in FRICTION:
-            e = {r["controller"]: abs(r["final_error_mm"]) for r in rows
-                 if r["load"] == load and r["friction"] == fname}
-            ok = e["Case I"] <= e["PD only"] + 1e-6 and e["Case II"] <= e["PD only"] + 1e-6
-            ok_all &= ok
-            reached_all &= all(r["reached"] for r in rows if r["load"] == load and r["friction"] == fname
-                               and r["controller"] != "PD only")
+            e = {r["controller"]: r["mean_error_mm"] for r in rows if r["load"] == load and r["friction"] == fname}
+            ok = {c: e[c] <= e["PD only"] + 1e-9 for c in verdict}
+            verdict = {c: verdict[c] and ok[c] for c in verdict}
             print(f"{load:5.1f} {fname:>8} {e['Case I']:8.2f} {e['Case II']:8.2f} {e['PD only']:8.2f}  "
-                  f"{'yes' if ok else 'NO'}")
+                  f"{'yes' if ok['Case I'] else 'NO':>12}  {'yes' if ok['Case II'] else 'NO':>13}")
     print()
-    print(f"adaptive controller reached the goal in every case: {'yes' if reached_all else 'NO'}")
-    print(f"adaptive final error never larger than PD only's: {'yes' if ok_all else 'NO'}")
+    for c in verdict:
+        reached = all(r["reached"] for r in rows if r["controller"] == c)
+        print(f"{c}: reached the goal in every case: {'yes' if reached else 'NO'}; "
+              f"mean final error never larger than PD only's: {'yes' if verdict[c] else 'NO'}")
     if args.plot:
         _plot(rows, args.plot)
         print(f"plot: {args.plot}")
@@ -134,12 +151,12 @@ def _plot(rows, path: Path) -> None:
     labels = [f"{r['load']:g}kg/{r['friction']}" for r in rows if r["controller"] == "Case I"]
     x = np.arange(len(labels))
     for k, cname in enumerate(CONTROLLERS):
-        errs = [abs(r["final_error_mm"]) for r in rows if r["controller"] == cname]
+        errs = [r["mean_error_mm"] for r in rows if r["controller"] == cname]
         ax.bar(x + (k - 1) * 0.27, errs, 0.27, label=cname)
     bounds = [r["bound_mm"] for r in rows if r["controller"] == "PD only"]
     ax.plot(x, bounds, "k_", markersize=18, label="F_static / K (PD)")
     ax.set_xticks(x, labels, rotation=45, ha="right", fontsize=8)
-    ax.set_ylabel("|final error| (mm)")
+    ax.set_ylabel("mean |final error| (mm)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

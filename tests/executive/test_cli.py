@@ -180,3 +180,14 @@ def test_console_script_entry_point(kb):
     proc = subprocess.run([sys.executable, "-m", "executive.cli", "kb", "list", "tasks"],
                           capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
     assert proc.returncode == 0 and "drawer_opening" in proc.stdout
+
+
+@pytest.mark.parametrize("task", ["drawer_opening", "drawer_closing", "tray_opening", "tray_opening_loaded",
+                                  "tray_closing"])
+def test_every_shipped_task_succeeds_on_a_fresh_store(kb, tmp_path, capsys, task):
+    code, out, err = cli(capsys, "run", task, "--quiet", "--runs", str(tmp_path / "runs"))
+    assert code == 0, out + err
+    (folder,) = (tmp_path / "runs").iterdir()
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "succeeded"
+    assert (folder / "plots" / "overview.png").stat().st_size > 10_000
