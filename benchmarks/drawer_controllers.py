@@ -38,7 +38,7 @@ FRICTION = {  # static > Coulomb everywhere: the stiction transition of Figure 1
 CONTROLLERS = {"Case I": "I", "Case II": "II", "PD only": "pd"}
 
 
-def scenario(load: float, friction: FrictionSpec, case: str, duration: float):
+def scenario(load: float, friction: FrictionSpec, case: str, duration: float, deadband: float = 0.0):
     """The shipped drawer_opening task and drawer with this load, friction and controller."""
     (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml")
     (drawer,) = load_spec_file(SHIPPED / "drawer.yaml")
@@ -46,6 +46,8 @@ def scenario(load: float, friction: FrictionSpec, case: str, duration: float):
     seg = task.segments[0]
     seg = dataclasses.replace(seg, stop=Condition("elapsed", {"seconds": duration}), abort=None,
                               timeout=duration + 1.0, parameters={**seg.parameters, "case": case})
+    if deadband and case != "pd":
+        seg = dataclasses.replace(seg, parameters={**seg.parameters, "velocity_deadband": deadband})
     return dataclasses.replace(task, segments=(seg,)), {"drawer": drawer}
 
 
@@ -77,6 +79,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=5, help="sensor-noise seeds per scenario (default 5)")
     ap.add_argument("--plot", type=Path, help="write a PNG of final errors vs the stiction bound")
     ap.add_argument("--figures", type=Path, help="write the Case I / Case II / PD run plots here")
+    ap.add_argument("--velocity-deadband", type=float, default=0.0, metavar="M_PER_S",
+                    help="adaptive cases only: a dead band on |x'| for the friction basis (not in the seed; "
+                         "default 0, the seed's law)")
     args = ap.parse_args(argv)
 
     rows = []
@@ -84,7 +89,7 @@ def main(argv=None) -> int:
     for load in LOADS:
         for fname, friction in FRICTION.items():
             for cname, case in CONTROLLERS.items():
-                task, objects = scenario(load, friction, case, args.duration)
+                task, objects = scenario(load, friction, case, args.duration, args.velocity_deadband)
                 seg = task.segments[0]
                 runs = []
                 for seed in range(args.seeds):
@@ -104,7 +109,8 @@ def main(argv=None) -> int:
                 print(f"[{len(rows):2d}/{total}] load {load} kg, {fname} friction, {cname}: "
                       f"mean |error| {m['mean_error_mm']:.2f} mm", file=sys.stderr)
 
-    print(f"drawer opening 10 cm, {args.duration:g} s per run, {args.seeds} noise seeds per row. "
+    band = f", velocity dead band {args.velocity_deadband:g} m/s" if args.velocity_deadband else ", the seed's law"
+    print(f"drawer opening 10 cm{band}, {args.duration:g} s per run, {args.seeds} noise seeds per row. "
           f"reached: every seed ends within the segment threshold ({1e3 * seg.threshold:g} mm); "
           f"explained: every |error| <= F_static/K; err, settle, peak, m^, theta^ are seed 0's")
     header = (f"{'load':>5} {'friction':>8} {'controller':>10} {'reached':>7} {'mean|e|':>7} {'max|e|':>7} "

@@ -12,13 +12,13 @@ import numpy as np
 
 from knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
 from executive.errors import SetupError
-from primitives.adaptive_force import AdaptiveGains, CloseDrawer, OpenDrawer
+from primitives.adaptive_force import AdaptiveGains, SlideForcePrimitive
 from primitives.base import Primitive
+from primitives.registry import PRIMITIVES
 
 #: The primitive a segment gets when its spec names none, by its first model's type.
 DEFAULT_PRIMITIVE_BY_MODELTYPE = {"CDS": "cds_motion", "GMR": "cds_motion"}
 
-_SLIDE_PRIMITIVES = {"open_drawer": OpenDrawer, "close_drawer": CloseDrawer}
 _GAIN_FIELDS = tuple(f.name for f in fields(AdaptiveGains))
 _SLIDE_PARAMETERS = ("case", "lqr", "pd", *_GAIN_FIELDS)
 
@@ -56,16 +56,19 @@ def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, Object
     obj = objects[segment.object]
     name = primitive_name(segment)
     attractor = attractor_in_world(segment, obj)
-    if name in _SLIDE_PRIMITIVES:
-        primitive = _slide_primitive(name, segment, obj, where)
+    cls = PRIMITIVES.get(name)
+    if cls is not None and issubclass(cls, SlideForcePrimitive):
+        primitive = _slide_primitive(cls, segment, obj, where)
     else:
-        known = ", ".join(sorted(_SLIDE_PRIMITIVES))
+        known = ", ".join(sorted(PRIMITIVES))
         raise BindingError(f"{where}: primitive {name!r} is not available in this version of knowexec "
                            f"(available: {known}); set the segment's 'primitive:' field")
     return Binding(name, primitive, attractor[:3, 3].copy())
 
 
-def _slide_primitive(name: str, segment: SegmentSpec, obj: ObjectSpec, where: str) -> Primitive:
+def _slide_primitive(cls: type[SlideForcePrimitive], segment: SegmentSpec, obj: ObjectSpec,
+                     where: str) -> Primitive:
+    name = cls.name
     if obj.kind not in ("drawer", "tray"):
         raise BindingError(f"{where}: {name} acts on a drawer or tray; object {obj.object} is a {obj.kind}")
     params: dict[str, Any] = dict(segment.parameters)
@@ -84,7 +87,7 @@ def _slide_primitive(name: str, segment: SegmentSpec, obj: ObjectSpec, where: st
     gains = {k: params.pop(k) for k in _GAIN_FIELDS if k in params}
     pose = np.asarray(obj.pose, dtype=float)
     try:
-        return _SLIDE_PRIMITIVES[name](
+        return cls(
             axis=pose[:3, 0], origin=pose[:3, 3], goal=float(offset[0]),
             case=str(params.get("case", "I")), gains=gains or None,
             lqr=params.get("lqr"), pd=params.get("pd"))

@@ -72,6 +72,10 @@ class AdaptiveGains:
     ``mass_min``: None is the seed's law exactly (m^ unbounded); a number projects m^
     onto [mass_min, inf) -- with K = m^ omega^2 an m^ below 0 makes K < 0 and the loop
     unstable, which the seed's analysis does not exclude.
+    ``velocity_deadband`` (m/s): 0 is the seed's law exactly; a positive value sets the
+    friction basis to zero while |x'| is below it (the dead-zone modification of robust
+    adaptive control, not in the seed). With a noisy velocity, sign(x') flips at rest,
+    so the command dithers by +-theta^_0 and theta^ drifts (E[sign(n) n] > 0).
     """
 
     gamma: Any = 100.0
@@ -82,9 +86,12 @@ class AdaptiveGains:
     theta0: Any = (0.0, 0.0, 0.0, 0.0)
     fixed_stiffness: float | None = None
     mass_min: float | None = None
+    velocity_deadband: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gamma", _four(self.gamma, "gamma"))
+        if not self.velocity_deadband >= 0.0:
+            raise ValueError("velocity_deadband must be >= 0")
         object.__setattr__(self, "theta0", _four(self.theta0, "theta0"))
         if min(self.gamma) < 0.0 or self.omega_m < 0.0 or self.k2 < 0.0:
             raise ValueError("gamma, omega_m and k2 must be >= 0")
@@ -244,6 +251,9 @@ INTERNAL_KEYS = ("x", "x_d", "xd_dot", "xd_ddot", "e", "e_dot", "u", "feedforwar
                  "theta_2", "theta_3", "K", "E_tilde")
 
 
+_ZERO_BASIS = (0.0, 0.0, 0.0, 0.0)
+
+
 class AdaptiveForceController:
     """Eq. 1.6 with the update laws 1.7a/1.7b; 1-D, pure floats."""
 
@@ -297,7 +307,7 @@ class AdaptiveForceController:
         x_d, xd_dot, xd_ddot = self.reference.advance(h)
         e = x - x_d                                                   # eq. 1.3a
         e_dot = v - xd_dot                                            # eq. 1.3b
-        psi = friction_basis(v)                                       # eq. 1.5
+        psi = friction_basis(v) if abs(v) >= self.gains.velocity_deadband else _ZERO_BASIS  # eq. 1.5
         self._adapt(h, xd_ddot, psi, e_dot)
         th = self.theta
         k = self.stiffness()

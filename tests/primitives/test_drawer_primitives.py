@@ -159,3 +159,25 @@ def test_controller_and_loop_speed():
     print(f"\nopen_drawer.update: {best_ctrl * 1e6:.2f} us; world+controller loop: "
           f"{best_loop * 1e6:.2f} us a tick = {rtf:.0f}x real time")
     assert rtf >= 20.0
+
+
+def test_velocity_deadband_removes_the_dither_of_a_noisy_velocity_at_rest():
+    """At rest with a noisy velocity, the seed's sign(x') flips every tick: the command
+    dithers by +-theta^_0 and theta^_0 drifts down (E[sign(n) n] > 0). A dead band above
+    the noise (not in the seed, off by default) removes both."""
+    import numpy as _np
+    from primitives.adaptive_force import AdaptiveForceController, AdaptiveGains, Setpoint
+
+    rng = _np.random.default_rng(0)
+    noise = (1e-3 * rng.standard_normal(5000)).tolist()
+
+    def hold(deadband):
+        ctrl = AdaptiveForceController(AdaptiveGains(theta0=(3.0, 0, 0, 0), velocity_deadband=deadband), Setpoint())
+        ctrl.reset(0.1, 0.0, 0.1)
+        u = [ctrl.update(1e-3 if i else 0.0, 0.1, n) for i, n in enumerate(noise)]
+        return _np.array(u), ctrl.theta[0]
+
+    u_seed, theta_seed = hold(0.0)
+    u_band, theta_band = hold(5e-3)
+    assert _np.ptp(u_seed) > 5.0 and theta_seed < 3.0 - 0.2    # +-theta_0 dither and downward drift
+    assert _np.ptp(u_band) < 0.1 and theta_band == 3.0
