@@ -191,3 +191,33 @@ def test_every_shipped_task_succeeds_on_a_fresh_store(kb, tmp_path, capsys, task
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["status"] == "succeeded"
     assert (folder / "plots" / "overview.png").stat().st_size > 10_000
+
+
+def test_sigint_halts_the_run_and_still_writes_it(kb, tmp_path):
+    """A real Ctrl-C (SIGINT) to `knowexec run`: exit 1, status halted, the trace written."""
+    import signal
+    import time
+
+    text = (SHIPPED / "drawer_opening.yaml").read_text().replace("task: drawer_opening", "task: long_hold")
+    text = text.replace("stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}",
+                        "stop: {elapsed: {seconds: 500.0}}").replace("timeout: 10.0", "timeout: 600.0")
+    (tmp_path / "long_hold.yaml").write_text(text)
+    env = {**__import__("os").environ, "KNOWEXEC_KB": str(kb)}
+    root = Path(__file__).resolve().parents[2]
+    subprocess.run([sys.executable, "-m", "executive.cli", "kb", "load", str(tmp_path / "long_hold.yaml")],
+                   check=True, capture_output=True, env=env, cwd=root)
+    proc = subprocess.Popen([sys.executable, "-m", "executive.cli", "run", "long_hold", "--no-plots",
+                             "--runs", str(tmp_path / "runs")], env=env, cwd=root,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while "segment 1 open_drawer: until" not in (line := proc.stderr.readline()) and time.monotonic() < deadline:
+        pass
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, out + err
+    assert "halted" in out and "Traceback" not in err
+    (folder,) = (tmp_path / "runs").iterdir()
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "halted" and summary["ticks"] > 100
+    assert (folder / "trace.csv").stat().st_size > 10_000
