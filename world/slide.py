@@ -40,7 +40,6 @@ floats and noise is pre-drawn in blocks.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -118,32 +117,6 @@ class SlideParams:
     def origin(self) -> np.ndarray:
         """The handle's position when closed, in the world."""
         return self.pose_matrix()[:3, 3].copy()
-
-    @classmethod
-    def from_object_spec(cls, spec: Mapping[str, Any]) -> "SlideParams":
-        """From an object entry of SPEC-FORMAT.md (``object``, ``kind``, ``mass``,
-        ``load``, ``friction: {static, coulomb, viscous[, stribeck_velocity]}``,
-        ``travel``, ``pose``[, ``closing_contact: {force, zone}``])."""
-        friction = dict(spec.get("friction", {}))
-        kwargs: dict[str, Any] = {"name": str(spec["object"]),
-                                  "kind": str(spec.get("kind", "drawer"))}
-        for key in ("mass", "load", "travel"):
-            if key in spec:
-                kwargs[key] = float(spec[key])
-        if "pose" in spec:
-            kwargs["pose"] = spec["pose"]
-        names = {"static": "static_friction", "coulomb": "coulomb_friction",
-                 "viscous": "viscous", "stribeck_velocity": "stribeck_velocity"}
-        for key, value in friction.items():
-            if key not in names:
-                raise ValueError(f"object {kwargs['name']!r}: unknown friction field "
-                                 f"{key!r} (known: {sorted(names)})")
-            kwargs[names[key]] = float(value)
-        contact = spec.get("closing_contact")
-        if contact is not None:
-            kwargs["closing_contact"] = float(contact.get("force", 0.0))
-            kwargs["closing_contact_zone"] = float(contact.get("zone", 0.01))
-        return cls(**kwargs)
 
 
 @dataclass(frozen=True)

@@ -210,8 +210,9 @@ def test_sigint_halts_the_run_and_still_writes_it(kb, tmp_path):
                              "--runs", str(tmp_path / "runs")], env=env, cwd=root,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30
-    while "segment 1 open_drawer: until" not in (line := proc.stderr.readline()) and time.monotonic() < deadline:
-        pass
+    for line in proc.stderr:  # wait until the segment runs
+        if "segment 1 open_drawer: until" in line or time.monotonic() > deadline:
+            break
     time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)

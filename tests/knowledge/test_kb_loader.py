@@ -64,17 +64,17 @@ parameters: {gains: {k: [1, 2, 3]}, case: I}
 
 def test_task_with_file_and_inline_segments(write):
     write("segs/reach.yaml", SEGMENT.replace("id: 2.0", "id: 1.0").replace("name: ", "name: ../"))
-    p = write("task.yaml", f"""\
+    p = write("task.yaml", """\
         task: dough_rolling
         name: [dough]
         sequence: [1, 2]
-        sequence_direction: {{object: dough, principal_component: 2}}
-        phase: {{by: {{area: dough}}, bounds: [0.012, 0.018, 0.045]}}
-        stop: {{area_at_least: {{object: dough, value: 0.045}}}}
+        sequence_direction: {object: dough, principal_component: 2}
+        phase: {by: {area: dough}, bounds: [0.012, 0.018, 0.045]}
+        stop: {area_at_least: {object: dough, value: 0.045}}
         cycles: 20
         robot: lwr
         world: dough_table
-        initial_state: {{dough: {{radius: 0.05}}}}
+        initial_state: {dough: {radius: 0.05}}
         segments:
         - segs/reach.yaml
         - id: 2

@@ -183,17 +183,6 @@ def test_params_are_validated():
     assert hash(drawer()) == hash(drawer())
 
 
-def test_params_from_object_spec():
-    spec = {"object": "drawer", "kind": "drawer", "mass": 2.0, "load": 0.0,
-            "friction": {"static": 8.0, "coulomb": 5.0, "viscous": 2.0}, "travel": 0.30,
-            "pose": [[1, 0, 0, 0.6], [0, 1, 0, 0], [0, 0, 1, 0.4], [0, 0, 0, 1]]}
-    params = SlideParams.from_object_spec(spec)
-    assert params.static_friction == 8.0 and params.coulomb_friction == 5.0
-    np.testing.assert_allclose(params.origin, (0.6, 0.0, 0.4))
-    with pytest.raises(ValueError, match="unknown friction field"):
-        SlideParams.from_object_spec({**spec, "friction": {"stiction": 1.0}})
-
-
 def test_step_and_observe_are_fast():
     world = SlideWorld(drawer())
     cmd = Command(force=world.axis * 6.0)
