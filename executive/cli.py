@@ -84,6 +84,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except BrokenPipeError:  # e.g. `knowexec kb export | head`
         return EXIT_OK
+    except KeyboardInterrupt:  # outside a run's control loop (which halts cleanly by itself)
+        print("knowexec: interrupted", file=sys.stderr)
+        return EXIT_TASK_FAILED
 
 
 def _open_kb(args: argparse.Namespace):
