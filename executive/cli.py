@@ -59,8 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("sparql", metavar="SPARQL")
     c.add_argument("--format", choices=["table", "json", "csv"], default="table")
 
-    c = kbs.add_parser("export", parents=[common], help="export the whole knowledge base")
-    c.add_argument("--format", choices=["turtle", "nquads"], default="turtle")
+    c = kbs.add_parser("export", parents=[common], help="export the whole knowledge base",
+                       description="Export every graph: turtle merges the triples of all graphs; trig and "
+                                   "nquads keep each graph's name (one graph per loaded file, episodes).")
+    c.add_argument("--format", choices=["turtle", "trig", "nquads"], default="turtle")
     c.add_argument("-o", "--output", type=Path, help="write to this file instead of standard output")
 
     r = sub.add_parser("run", parents=[common], help="run a named task in the simulated world",
