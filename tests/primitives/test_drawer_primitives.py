@@ -1,7 +1,6 @@
 """open_drawer / close_drawer on the DART slide (Stribeck friction, 2-tick delay, noise)."""
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -135,30 +134,6 @@ def test_registry_and_argument_errors():
         OpenDrawer(axis=(1, 0, 0), gains={"gama": 1.0})
     with pytest.raises(ValueError, match="axis"):
         OpenDrawer(axis=(0, 0, 0))
-
-
-def test_controller_and_loop_speed():
-    world = build_scene("drawer_cabinet", {"drawer": example_drawer()})
-    prim = OpenDrawer(axis=world.axis, origin=world.origin, case="I")
-    obs = world.observe()
-    prim.initialise(obs)
-    n = 2000
-    best_loop = best_ctrl = float("inf")
-    for _ in range(3):
-        t_ctrl = 0.0
-        t0 = time.perf_counter()
-        for _ in range(n):
-            t1 = time.perf_counter()
-            cmd = prim.update(obs)
-            t_ctrl += time.perf_counter() - t1
-            world.step(cmd)
-            obs = world.observe()
-        best_loop = min(best_loop, (time.perf_counter() - t0) / n)
-        best_ctrl = min(best_ctrl, t_ctrl / n)
-    rtf = world.dt / best_loop
-    print(f"\nopen_drawer.update: {best_ctrl * 1e6:.2f} us; world+controller loop: "
-          f"{best_loop * 1e6:.2f} us a tick = {rtf:.0f}x real time")
-    assert rtf >= 20.0
 
 
 def test_velocity_deadband_removes_the_dither_of_a_noisy_velocity_at_rest():

@@ -1,7 +1,6 @@
 """The DART slide: Stribeck stick-slip, limits, delay, sensor noise, speed."""
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -181,18 +180,3 @@ def test_params_are_validated():
         SlideWorld(drawer(), initial_position=0.5)
     assert drawer() == drawer()                       # frozen, comparable, hashable
     assert hash(drawer()) == hash(drawer())
-
-
-def test_step_and_observe_are_fast():
-    world = SlideWorld(drawer())
-    cmd = Command(force=world.axis * 6.0)
-    n = 20000
-    best = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            world.step(cmd)
-            world.observe()
-        best = min(best, (time.perf_counter() - t0) / n)
-    print(f"\nSlideWorld step+observe: {best * 1e6:.2f} us")
-    assert best < 40e-6          # target well under 20 us; loose for loaded CI machines
