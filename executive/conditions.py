@@ -44,7 +44,7 @@ class ConditionContext:
     """What a condition is resolved against when its segment starts."""
 
     t_start: float                   # s, when the segment (or task) started
-    attractor_position: np.ndarray   # (3,) the segment's attractor in the world frame
+    attractor_position: np.ndarray | None  # (3,) the segment's attractor (world); None for a task
     threshold: float                 # the segment's reaching threshold (m)
     object_poses: Mapping[str, np.ndarray]  # 4x4 world poses of the known objects
     start_position: np.ndarray       # (3,) end-effector position when the segment starts
@@ -188,6 +188,9 @@ def compile_condition(cond: Condition, ctx: ConditionContext) -> Check:
             raise ConditionError(f"{ctx.where}: '{kind}' needs a non-empty list of conditions")
         return _Combine([compile_condition(c, ctx) for c in cond.children], every=kind == "all")
     if kind == "attractor_reached":
+        if ctx.attractor_position is None:
+            raise ConditionError(f"{ctx.where}: attractor_reached needs a segment's attractor; a task's stop "
+                                 "may watch positions, forces, areas or time instead (e.g. position_past)")
         threshold = _number(cond, "threshold", ctx, default=ctx.threshold)
         return _AttractorReached(ctx.attractor_position, threshold)
     if kind in ("force_above", "force_below"):

@@ -155,7 +155,7 @@ def _compile_task_stop(task: TaskSpec, objects: dict[str, ObjectSpec], world) ->
     if task.stop is None:
         return None
     obs = world.observe()
-    ctx = ConditionContext(obs.t, obs.position, 0.0, {n: o.pose for n, o in objects.items()},
+    ctx = ConditionContext(obs.t, None, 0.0, {n: o.pose for n, o in objects.items()},
                            obs.position, where=f"task {task.task}, stop")
     try:
         return compile_condition(task.stop, ctx)

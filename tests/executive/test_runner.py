@@ -158,3 +158,9 @@ def test_same_seed_same_run(opening, drawer):
     c = run_task(opening, drawer, RunOptions(seed=8)).trace.table()[1]
     assert np.array_equal(a, b, equal_nan=True)
     assert a.shape != c.shape or not np.array_equal(a, c, equal_nan=True)
+
+
+def test_a_task_stop_cannot_watch_an_attractor(opening, closing, drawer):
+    task = open_close(opening, closing, stop=Condition("attractor_reached"), cycles=2)
+    with pytest.raises(SetupError, match="task open_close, stop: attractor_reached needs a segment"):
+        run_task(task, drawer)
