@@ -342,23 +342,20 @@ class _Reader:
             raise KnowledgeError(f"{_short(p)} of <{s}> should be a literal, found {v.n3()}")
         return str(v)
 
-    def float_(self, s: Node, p: URIRef, required: bool = True) -> float | None:
+    def _cast(self, s: Node, p: URIRef, required: bool, cast: type, what: str) -> Any:
         v = self.lit(s, p, required)
         if v is None:
             return None
         try:
-            return float(v)
+            return cast(v)
         except ValueError:
-            raise KnowledgeError(f"{_short(p)} of <{s}> should be a number, found {v!r}") from None
+            raise KnowledgeError(f"{_short(p)} of <{s}> should be {what}, found {v!r}") from None
+
+    def float_(self, s: Node, p: URIRef, required: bool = True) -> float | None:
+        return self._cast(s, p, required, float, "a number")
 
     def int_(self, s: Node, p: URIRef, required: bool = True) -> int | None:
-        v = self.lit(s, p, required)
-        if v is None:
-            return None
-        try:
-            return int(v)
-        except ValueError:
-            raise KnowledgeError(f"{_short(p)} of <{s}> should be a whole number, found {v!r}") from None
+        return self._cast(s, p, required, int, "a whole number")
 
     def json_(self, s: Node, p: URIRef, required: bool = True) -> Any:
         v = self.lit(s, p, required)

@@ -44,3 +44,15 @@ model:
   - {name: force.txt,
      input: {type: Position Error, dim: [x]}, output: {type: Force, dim: [z]}}
 """
+
+#: A two-segment task: segment 1 from reach.yaml (SEGMENT with id 1.0), segment 2 inline,
+#: with a nested stop condition (any of attractor, all of elapsed and slow).
+TASK = """\
+task: roll
+name: [dough]
+sequence: [1, 2]
+segments:
+- reach.yaml
+- {id: 2, object: dough, attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], threshold: 0.01,
+   stop: {any: [{attractor_reached: {}}, {all: [{elapsed: {seconds: 3}}, {speed_below: {value: 0.01}}]}]}}
+"""

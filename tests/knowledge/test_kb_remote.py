@@ -12,22 +12,13 @@ from pathlib import Path
 import pytest
 from rdflib import Graph, Literal
 
-from kb_helpers import SEGMENT
+from kb_helpers import SEGMENT, TASK
 from knowledge import queries as Q
 from knowledge.errors import KnowledgeError, SpecError
 from knowledge.loader import load_task_file
 from knowledge.rdf import KX, file_graph_iri, task_segment_iri
 from knowledge.store import KnowledgeBase, SparqlEndpointBackend
 
-TASK = """\
-task: roll
-name: [dough]
-sequence: [1, 2]
-segments:
-- reach.yaml
-- {id: 2, object: dough, attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], threshold: 0.01,
-   stop: {any: [{attractor_reached: {}}, {all: [{elapsed: {seconds: 3}}, {speed_below: {value: 0.01}}]}]}}
-"""
 
 
 def _oxigraph_binary() -> str | None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from rdflib import Dataset, Graph, Literal, URIRef
 
-from kb_helpers import SEGMENT, SHIPPED
+from kb_helpers import SEGMENT, SHIPPED, TASK
 from knowledge import queries as Q
 from knowledge.errors import KnowledgeError, SpecError
 from knowledge.loader import load_spec_file, load_task_file
@@ -21,15 +21,6 @@ pytestmark = pytest.mark.filterwarnings("ignore:Dataset.*is deprecated:Deprecati
 
 HOSTILE = "x'\" } ; DROP ALL ; INSERT DATA { <a:b> <a:c> <a:d> } #"
 
-TASK = """\
-task: roll
-name: [dough]
-sequence: [1, 2]
-segments:
-- reach.yaml
-- {id: 2, object: dough, attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], threshold: 0.01,
-   stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}}
-"""
 
 
 @pytest.fixture(params=["oxigraph", "rdflib"])
