@@ -93,7 +93,7 @@ def main(argv=None) -> int:
                 seg = task.segments[0]
                 runs = []
                 for seed in range(args.seeds):
-                    result = run_task(task, objects, RunOptions(seed=seed, write=False, plots=False))
+                    result = run_task(task, objects, RunOptions(seed=seed))
                     runs.append(measure(result, goal=float(seg.attractor[0, 3]), threshold=seg.threshold))
                     if args.figures and seed == 0 and load == 0.0 and fname == "medium":
                         from executive.report import plot_run

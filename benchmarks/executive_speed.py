@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     task, objects = shipped(args.seconds)
     bare, full, ticks = [], [], 0
     for _ in range(args.repeats):
-        result = run_task(task, objects, RunOptions(write=False, plots=False))
+        result = run_task(task, objects, RunOptions())
         ticks = result.ticks
         full.append(result.wall_time)
         bare.append(bare_loop(task, objects, ticks))

@@ -36,7 +36,7 @@ def run(task_name: str, object_name: str, seed: int, load: float | None = None):
     (obj,) = load_spec_file(SHIPPED / f"{object_name}.yaml")
     if load is not None:
         obj = dataclasses.replace(obj, load=load)
-    result = run_task(task, {object_name: obj}, RunOptions(seed=seed, write=False, plots=False))
+    result = run_task(task, {object_name: obj}, RunOptions(seed=seed))
     names, data = result.trace.table()
     return result, {n: data[:, i] for i, n in enumerate(names)}
 

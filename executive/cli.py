@@ -207,15 +207,14 @@ def _run(args: argparse.Namespace) -> int:
     try:
         task = kb.task(args.task)
         objects = {name: kb.object(name) for name in dict.fromkeys([*task.name, *(s.object for s in task.segments)])}
-        options = RunOptions(seed=args.seed, runs_dir=args.runs, plots=not args.no_plots,
-                             progress=Progress(enabled=not args.quiet))
+        options = RunOptions(seed=args.seed, progress=Progress(enabled=not args.quiet))
         started = datetime.now(timezone.utc)
         try:
             result = run_task(task, objects, options)
         except SetupError as exc:
             print(f"knowexec: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
-        folder = write_run_folder(result, args.runs, plots=options.plots)
+        folder = write_run_folder(result, args.runs, plots=not args.no_plots)
         ended = datetime.now(timezone.utc)
         episode = kb.record_episode(task=task.task, outcome=result.status, started=started, ended=ended,
                                     run_dir=folder.resolve(), summary=result.summary())

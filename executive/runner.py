@@ -40,11 +40,11 @@ class TaskSetupError(SetupError):
 
 @dataclass(frozen=True)
 class RunOptions:
+    """How to run: the seed of every random process, scene options, live progress.
+    Writing the run folder is a separate step (``write_run_folder``)."""
+
     seed: int = 0
-    runs_dir: Path = Path("runs")
     world_options: dict[str, Any] = field(default_factory=dict)  # passed to the scene builder
-    plots: bool = True
-    write: bool = True              # write the run folder (benchmarks may not)
     progress: Progress | None = None
 
 

@@ -12,9 +12,6 @@ from knowledge.spec import ObjectSpec, TaskSpec
 from world.scenes import SCENES, build_scene
 from world.slide import SlideParams
 
-#: Extra object fields (``ObjectSpec.extra``) a slide understands.
-SLIDE_EXTRA_FIELDS = ("closing_contact",)
-
 
 class WorldSetupError(SetupError):
     """The task's world cannot be built from its specs (names the task, object, field)."""
@@ -26,17 +23,12 @@ def slide_params(obj: ObjectSpec, task: str) -> SlideParams:
     if obj.mass is None or obj.friction is None or obj.travel is None:
         missing = [f for f in ("mass", "friction", "travel") if getattr(obj, f) is None]
         raise WorldSetupError(f"{where}: a {obj.kind} needs {', '.join(missing)}; add them to its spec")
-    unknown = sorted(set(obj.extra) - set(SLIDE_EXTRA_FIELDS))
-    if unknown:
-        raise WorldSetupError(f"{where}: unknown field(s) {', '.join(unknown)} for a {obj.kind} "
-                              f"(known extras: {', '.join(SLIDE_EXTRA_FIELDS)})")
     kwargs: dict[str, Any] = {}
-    contact = obj.extra.get("closing_contact")
+    contact = obj.extra.get("closing_contact")  # shape checked by the loader's schema
     if contact is not None:
-        if not isinstance(contact, dict) or not set(contact) <= {"force", "zone"}:
-            raise WorldSetupError(f"{where}: closing_contact must be {{force: N, zone: m}}")
-        kwargs["closing_contact"] = float(contact.get("force", 0.0))
-        kwargs["closing_contact_zone"] = float(contact.get("zone", 0.01))
+        kwargs["closing_contact"] = float(contact["force"])
+        if "zone" in contact:
+            kwargs["closing_contact_zone"] = float(contact["zone"])
     try:
         return SlideParams(
             name=obj.object, kind=obj.kind, pose=obj.pose, mass=obj.mass, load=obj.load,
