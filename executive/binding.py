@@ -10,10 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
 from executive.errors import SetupError
+from knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
 from primitives.adaptive_force import AdaptiveGains, SlideForcePrimitive
 from primitives.base import Primitive
+from primitives.force_relay import ForceThroughImpedance
 from primitives.registry import PRIMITIVES
 
 #: The primitive a segment gets when its spec names none, by its first model's type.
@@ -59,6 +60,8 @@ def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, Object
     cls = PRIMITIVES.get(name)
     if cls is not None and issubclass(cls, SlideForcePrimitive):
         primitive = _slide_primitive(cls, segment, obj, where)
+        if task.robot == "lwr":   # the same primitive on the arm: its force through impedance
+            primitive = ForceThroughImpedance(primitive, np.asarray(obj.pose, dtype=float)[:3, 0])
     else:
         known = ", ".join(sorted(PRIMITIVES))
         raise BindingError(f"{where}: primitive {name!r} is not available in this version of knowexec "

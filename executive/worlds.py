@@ -5,11 +5,15 @@ This is the one place where knowledge-base object specs become world parameters,
 """
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Any
+
+import numpy as np
 
 from executive.errors import SetupError
 from knowledge.spec import ObjectSpec, TaskSpec
-from world.scenes import SCENES, build_scene
+from world.dough import DoughParams
+from world.scenes import ROBOTS, SCENES, build_scene
 from world.slide import SlideParams
 
 
@@ -39,13 +43,46 @@ def slide_params(obj: ObjectSpec, task: str) -> SlideParams:
         raise WorldSetupError(f"{where}: {exc}") from None
 
 
+def dough_params(obj: ObjectSpec | None, task: str = "") -> tuple[DoughParams, tuple[float, float], float]:
+    """A dough object spec as the world's dough (defaults where the spec is silent):
+    its parameters, where it lies on the table (xy of its pose) and the table height."""
+    if obj is None:
+        return DoughParams(), (0.55, 0.0), 0.0
+    where = (f"task {task}: " if task else "") + f"object {obj.object}" + (f" ({obj.source})" if obj.source else "")
+    if obj.kind != "dough":
+        raise WorldSetupError(f"{where} is a {obj.kind}; the dough table needs an object of kind dough")
+    known = {f.name for f in fields(DoughParams)}
+    given = {k: v for k, v in obj.extra.items() if k in known}
+    try:
+        params = DoughParams(**given)
+    except ValueError as exc:
+        raise WorldSetupError(f"{where}: {exc}") from None
+    pose = np.asarray(obj.pose, dtype=float)
+    return params, (float(pose[0, 3]), float(pose[1, 3])), float(pose[2, 3])
+
+
 def build_world(task: TaskSpec, objects: dict[str, ObjectSpec], *, seed: int = 0, **options: Any):
-    """The scene ``task.world`` with the task's objects of interest in it."""
+    """The scene ``task.world`` with the task's objects of interest in it, run by ``task.robot``."""
     if task.world is None:
         raise WorldSetupError(f"task {task.task}: no 'world:' given (known worlds: {', '.join(SCENES)})")
     if task.world not in SCENES:
         raise WorldSetupError(f"task {task.task}: unknown world {task.world!r} "
                               f"(known worlds: {', '.join(SCENES)})")
+    robots = ROBOTS[task.world]
+    robot = task.robot or robots[0]
+    if robot not in robots:
+        raise WorldSetupError(f"task {task.task}: world {task.world} has no robot {robot!r}; "
+                              f"set 'robot:' to one of {', '.join(robots)}")
+    if task.world == "dough_table":
+        doughs = [objects[n] for n in task.name if objects[n].kind == "dough"]
+        if len(doughs) != 1:
+            raise WorldSetupError(f"task {task.task}: world dough_table needs exactly one object of kind "
+                                  f"dough in 'name:', got {', '.join(task.name) or 'none'}")
+        try:
+            return build_scene(task.world, {doughs[0].object: dough_params(doughs[0], task.task)},
+                               robot=robot, seed=seed, **options)
+        except (TypeError, ValueError) as exc:
+            raise WorldSetupError(f"task {task.task}: world {task.world}: {exc}") from None
     params = {}
     for name in task.name:
         obj = objects[name]
@@ -59,6 +96,6 @@ def build_world(task: TaskSpec, objects: dict[str, ObjectSpec], *, seed: int = 0
                                   f"drawers and trays ({', '.join(params)}); got {name}: {state}")
         options.setdefault("initial_position", float(state["position"]))
     try:
-        return build_scene(task.world, params, seed=seed, **options)
+        return build_scene(task.world, params, robot=robot, seed=seed, **options)
     except (TypeError, ValueError) as exc:
         raise WorldSetupError(f"task {task.task}: world {task.world}: {exc}") from None

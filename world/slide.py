@@ -333,6 +333,11 @@ class SlideWorld:
         return self._dt
 
     @property
+    def dart_world(self) -> Any:
+        """The DART world (to add a robot to: ``world.arm_slide``)."""
+        return self._world
+
+    @property
     def axis(self) -> np.ndarray:
         """Unit pull/open direction (world frame), read-only."""
         return self._axis

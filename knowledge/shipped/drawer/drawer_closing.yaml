@@ -3,7 +3,7 @@ task: drawer_closing
 name: [drawer]
 sequence: [1]
 world: drawer_cabinet
-robot: lwr
+robot: point             # the seed's Appendix A simulation: an end effector on the handle
 initial_state: {drawer: {position: 0.10}}   # the drawer starts 10 cm open
 segments:
 - id: 1.0

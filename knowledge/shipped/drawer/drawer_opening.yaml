@@ -4,7 +4,7 @@ task: drawer_opening
 name: [drawer]
 sequence: [1]
 world: drawer_cabinet
-robot: lwr
+robot: point             # the seed's Appendix A simulation: an end effector on the handle
 segments:
 - id: 1.0
   object: drawer

@@ -7,7 +7,7 @@ task: tray_closing
 name: [printer_tray]
 sequence: [1]
 world: printer
-robot: lwr
+robot: point             # the seed's Appendix A simulation: an end effector on the handle
 initial_state: {printer_tray: {position: 0.10}}
 segments:
 - id: 1.0

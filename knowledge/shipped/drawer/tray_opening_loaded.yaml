@@ -3,7 +3,7 @@ task: tray_opening_loaded
 name: [printer_tray_loaded]
 sequence: [1]
 world: printer
-robot: lwr
+robot: point             # the seed's Appendix A simulation: an end effector on the handle
 segments:
 - id: 1.0
   object: printer_tray_loaded
