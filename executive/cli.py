@@ -74,6 +74,37 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--runs", type=Path, default=Path("runs"), help="where run folders go (default ./runs)")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no live progress")
+
+    d = sub.add_parser("demo", parents=[common], help="record demonstrations from the simulated teacher, or import your own",
+                       description="Demonstrations in the open format of docs/demonstrations.md: a folder per "
+                                   "demonstration with recording.csv (t and the twelve variables x y z roll pitch "
+                                   "yaw fx fy fz tx ty tz), images/ (PNG) and metadata.json.")
+    ds = d.add_subparsers(dest="demo_command", metavar="DEMO_COMMAND", required=True)
+    c = ds.add_parser("record", parents=[common], help="record demonstrations of TASK by the simulated teacher",
+                      description="The simulated teacher demonstrates TASK kinesthetically in the DART world "
+                                  "(the dough from the knowledge base's object spec 'dough'). Each demonstration "
+                                  "goes to OUT/demo_NNN with plots/recording.png (cf. seed Figure 2.3) and "
+                                  "plots/dough_evolution.png (Figure 2.1); the teacher's own phase labels go "
+                                  "to ground_truth/, apart from what learners read.")
+    c.add_argument("task", metavar="TASK", help="the task to demonstrate (dough_rolling)")
+    c.add_argument("--n", type=int, default=3, help="how many demonstrations (default 3)")
+    c.add_argument("--out", type=Path, default=None, help="where they go (default ./demos/TASK)")
+    c.add_argument("--seed", type=int, default=0, help="demonstration i uses seed SEED+i (dough, teacher, sensors)")
+    c.add_argument("--overwrite", action="store_true", help="replace demonstration folders that exist")
+    c.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    c.add_argument("--quiet", action="store_true", help="no progress lines")
+    c = ds.add_parser("import", parents=[common], help="read and check a recording of your own robot",
+                      description="PATH is a demonstration folder or a CSV with named columns (t/time and the "
+                                  "twelve variables, units in brackets or after an underscore, e.g. 'x [mm]', "
+                                  "'roll_deg'; quaternion columns qw qx qy qz are converted). It is checked and "
+                                  "summarised; with --out it is written in the open format.")
+    c.add_argument("path", type=Path, metavar="PATH")
+    c.add_argument("--out", type=Path, default=None, help="write it as a demonstration folder here")
+    c.add_argument("--rate", type=float, default=None, help="recording rate (Hz): checked against the time "
+                   "stamps, or used to make them if the file has no time column")
+    c.add_argument("--overwrite", action="store_true", help="replace --out if it is a demonstration folder")
+    c = ds.add_parser("plot", parents=[common], help="plot a demonstration folder (Figures 2.3 and 2.1)")
+    c.add_argument("folder", type=Path, metavar="FOLDER")
     return p
 
 
@@ -102,6 +133,8 @@ def _open_kb(args: argparse.Namespace):
 def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "run":
         return _run(args)
+    if args.command == "demo":
+        return _DEMO_COMMANDS[args.demo_command](args)
     if args.kb_command == "validate":
         from knowledge.loader import load_spec_file
 
@@ -226,6 +259,65 @@ def _run(args: argparse.Namespace) -> int:
         return EXIT_OK if result.status == SUCCEEDED else EXIT_TASK_FAILED
     finally:
         kb.close()
+
+
+def _demo_record(args: argparse.Namespace) -> int:
+    from executive.demos import DEMONSTRABLE, record_demonstrations
+    from executive.errors import SetupError
+
+    out = args.out or Path("demos") / args.task
+    kb = _open_kb(args)
+    try:
+        object_name = DEMONSTRABLE.get(args.task)
+        dough = kb.object(object_name) if object_name and object_name in {o["object"] for o in kb.objects()} else None
+    finally:
+        kb.close()
+    say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    try:
+        results = record_demonstrations(args.task, args.n, out, dough=dough, seed=args.seed,
+                                        plots=not args.no_plots, overwrite=args.overwrite, say=say)
+    except SetupError as exc:
+        print(f"knowexec: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    rows = [{"demonstration": str(r.folder), "rolls": r.rolls,
+             "final area cm2": f"{r.areas[-1] * 1e4:.0f}" if r.areas else "-",
+             "target reached": "yes" if r.reached_target else "NO",
+             "sim s": f"{r.sim_time:.1f}", "wall s": f"{r.wall_time:.1f}",
+             "volume drift": f"{r.volume_drift:+.1e}"} for r in results]
+    print(_table(rows))
+    missed = [r for r in results if not r.reached_target]
+    if missed:
+        print(f"{len(missed)} demonstration(s) stopped at the roll limit before the target area",
+              file=sys.stderr)
+    return EXIT_OK
+
+
+def _demo_import(args: argparse.Namespace) -> int:
+    from knowledge.demonstrations import import_recording, write_demonstration
+
+    demo = import_recording(args.path, rate_hz=args.rate)
+    print(f"{args.path}: ok, {demo.n_samples} samples over {demo.duration:.2f} s at {demo.rate_hz:g} Hz, "
+          f"{len(demo.images)} image(s)")
+    for name, values, unit in (("position", demo.positions, "m"), ("force", demo.forces, "N")):
+        lo, hi = values.min(axis=0), values.max(axis=0)
+        print(f"  {name} range ({unit}): " + ", ".join(f"{a} [{l:.3g}, {h:.3g}]" for a, l, h in zip("xyz", lo, hi)))
+    if args.out:
+        write_demonstration(args.out, demo, overwrite=args.overwrite)
+        print(f"  wrote {args.out}")
+    return EXIT_OK
+
+
+def _demo_plot(args: argparse.Namespace) -> int:
+    from executive.demos import plot_demonstration
+    from knowledge.demonstrations import read_demonstration
+
+    demo = read_demonstration(args.folder, load_images=True)
+    for path in plot_demonstration(args.folder, demo):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+_DEMO_COMMANDS = {"record": _demo_record, "import": _demo_import, "plot": _demo_plot}
 
 
 if __name__ == "__main__":  # pragma: no cover

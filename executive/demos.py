@@ -1,0 +1,156 @@
+"""Recording demonstrations from the simulated teacher, and importing a user's own.
+
+``record_demonstrations`` runs the teacher of a task in a fresh world per demonstration
+(its dough from the knowledge base's object spec), turns each ``TeacherRecording`` into
+a ``knowledge.demonstrations.Demonstration`` (the open format of docs/demonstrations.md),
+writes it with the teacher's phase labels kept apart in ``ground_truth/``, and plots it
+(Figures 2.3 and 2.1). This is the one place where the world's recordings meet the format,
+so ``world/`` and ``knowledge/`` stay leaves.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from executive.errors import SetupError
+from executive.worlds import WorldSetupError, dough_params
+from knowledge.demonstrations import (
+    DemoImage,
+    Demonstration,
+    PhaseLabel,
+    image_file,
+    read_ground_truth,
+    write_demonstration,
+)
+from knowledge.spec import ObjectSpec
+from world.dough import DoughParams
+from world.dough_table import DoughTableParams, DoughTableWorld
+from world.teacher import Teacher, TeacherParams, TeacherRecording
+
+#: Tasks a simulated teacher can demonstrate, and the object of interest it needs.
+DEMONSTRABLE = {"dough_rolling": "dough"}
+
+
+class DemoSetupError(SetupError):
+    """A demonstration cannot be recorded as asked (names the task or object and the fix)."""
+
+
+@dataclass(frozen=True)
+class RecordedDemo:
+    folder: Path
+    rolls: int
+    areas: list[float]                 # perceived area after each roll (m^2)
+    reached_target: bool
+    sim_time: float                    # s
+    wall_time: float                   # s
+    volume_drift: float                # relative change of the dough's true volume
+    plots: list[Path]
+
+
+def to_demonstration(rec: TeacherRecording, world: DoughTableWorld, *, name: str, task: str,
+                     seed: int) -> tuple[Demonstration, list[PhaseLabel]]:
+    """A teacher's recording in the open format, and its ground-truth labels apart."""
+    cam = world.camera
+    images = [DemoImage(file=image_file(im.roll, im.label), t=im.t, label=im.label, roll=im.roll,
+                        pixels=im.pixels) for im in rec.images]
+    metadata = {
+        "task": task, "frame": "base", "source": "simulated teacher", "seed": seed,
+        "camera": {"intrinsics": cam.K.tolist(), "pose": np.asarray(cam.pose).tolist(),
+                   "homography": world.homography.tolist(), "image_size": [cam.width, cam.height]},
+        "world": {"dough": {f.name: getattr(world.params.dough, f.name) for f in fields(DoughParams)},
+                  "dough_xy": list(world.params.dough_xy), "table_z": world.params.table_z,
+                  "areas_after_roll_m2": rec.areas, "reached_target": rec.reached_target,
+                  "true_volume_m3": list(rec.true_volume)},
+        "notes": "recorded by knowexec's simulated teacher in the DART dough-table world; "
+                 "forces and torques are what the dough and table exert on the rolling pin",
+    }
+    demo = Demonstration(t=rec.t, data=rec.data, rate_hz=rec.rate_hz, images=images,
+                         metadata=metadata, name=name)
+    labels = [PhaseLabel(lab.t_start, lab.t_end, lab.phase, lab.roll) for lab in rec.labels]
+    return demo, labels
+
+
+def record_demonstrations(task: str, n: int, out: Path, *, dough: ObjectSpec | None = None,
+                          seed: int = 0, teacher: TeacherParams = TeacherParams(),
+                          plots: bool = True, overwrite: bool = False,
+                          say: Callable[[str], None] = lambda _: None) -> list[RecordedDemo]:
+    """Record ``n`` demonstrations of ``task`` into ``out/demo_001`` ...; demonstration
+    ``i`` uses seed ``seed + i`` for its dough, teacher and sensors."""
+    if task not in DEMONSTRABLE:
+        raise DemoSetupError(f"no simulated teacher for task {task!r}; "
+                             f"known: {', '.join(sorted(DEMONSTRABLE))}")
+    if n < 1:
+        raise DemoSetupError(f"--n must be at least 1, got {n}")
+    folders = [out / f"demo_{i:03d}" for i in range(1, n + 1)]
+    clash = [f for f in folders if f.exists()]
+    if clash and not overwrite:
+        raise DemoSetupError(f"{clash[0]} already exists; pass --overwrite to replace it, or "
+                             "choose another --out")
+    try:
+        params, dough_xy, table_z = dough_params(dough)
+    except WorldSetupError as exc:
+        raise DemoSetupError(str(exc)) from None
+    results = []
+    for i, folder in enumerate(folders):
+        demo_seed = seed + i
+        say(f"demonstration {i + 1}/{n} (seed {demo_seed}) -> {folder}")
+        wall0 = time.perf_counter()
+        world = DoughTableWorld(replace(DoughTableParams(), dough=params, dough_xy=dough_xy,
+                                        table_z=table_z, seed=demo_seed))
+        rec = Teacher(teacher, seed=demo_seed).demonstrate(world, progress=lambda m: say("  " + m))
+        demo, labels = to_demonstration(rec, world, name=folder.name, task=task, seed=demo_seed)
+        write_demonstration(folder, demo, labels, overwrite=overwrite)
+        written = plot_demonstration(folder, demo, labels, rec) if plots else []
+        v0, v1 = rec.true_volume
+        results.append(RecordedDemo(folder, len(rec.areas), rec.areas, rec.reached_target,
+                                    float(world.t), time.perf_counter() - wall0, v1 / v0 - 1.0, written))
+    return results
+
+
+def plot_demonstration(folder: Path, demo: Demonstration, labels: list[PhaseLabel] | None = None,
+                       rec: TeacherRecording | None = None) -> list[Path]:
+    """``plots/recording.png`` (Figure 2.3) and ``plots/dough_evolution.png`` (Figure 2.1)."""
+    from executive.demo_plots import plot_dough_evolution, plot_recording
+    from knowledge.demonstrations import DemonstrationError
+    from world.perception import PerceptionError, detect_dough
+
+    if labels is None:
+        try:
+            labels = read_ground_truth(folder)
+        except DemonstrationError:
+            labels = []
+    out = [plot_recording(demo, folder / "plots" / "recording.png", labels)]
+    homography = (demo.metadata.get("camera") or {}).get("homography")
+    frames = []
+    table_z = float((demo.metadata.get("world") or {}).get("table_z", 0.0))
+    chosen = [im for k, im in enumerate(demo.images) if im.pixels is not None
+              and (k == 0 or im.label == "end")]   # the start, then the dough after each roll
+    for k, im in enumerate(chosen):
+        info: dict[str, Any] = {"label": "start" if k == 0 and im.label == "begin"
+                                else f"after roll {im.roll}"}
+        if homography is not None:
+            try:
+                info.update(_percept_in_pixels(detect_dough(im.pixels, np.asarray(homography), table_z),
+                                               np.asarray(homography)))
+            except PerceptionError:
+                pass
+        frames.append((im.pixels, info))
+    if frames:
+        out.append(plot_dough_evolution(frames, folder / "plots" / "dough_evolution.png"))
+    return out
+
+
+def _percept_in_pixels(p, homography: np.ndarray) -> dict[str, Any]:
+    """The percept's area, contour, centroid and principal axes (to the contour) in pixels."""
+    from world.camera import apply_homography
+
+    to_px = np.linalg.inv(homography)
+    centre = apply_homography(to_px, p.centroid[None, :2])[0]
+    ends = [apply_homography(to_px, p.axis_end_points(k)[1:, :2])[0] - centre for k in (0, 1)]
+    return {"area": p.area, "contour_px": p.contour_px, "centroid_px": centre,
+            "axes_px": np.column_stack(ends)}

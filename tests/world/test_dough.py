@@ -1,0 +1,409 @@
+"""The height-field dough: volume, yield, elongation along the rolling direction, forces."""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from world.dough import (
+    AREA_MIN_HEIGHT,
+    DoughParams,
+    HeightFieldDough,
+    PinContact,
+    RollingPin,
+    ball_volume,
+)
+
+DT = 0.001
+RADIUS = 0.03          # rolling pin (m)
+LENGTH = 0.30
+SPEED = 0.1            # m/s, rolling speed of the demonstrations' scale
+X_AXIS = np.array([1.0, 0.0, 0.0])
+
+
+@dataclass
+class RollLog:
+    """One scripted roll: the pin's vertical force and the dough's volume, every step."""
+
+    fz: list[float] = field(default_factory=list)
+    volume: list[float] = field(default_factory=list)
+    max_step_drift: float = 0.0     # largest |dV| / V of one press
+
+
+def roll(dough: HeightFieldDough, direction: np.ndarray, force: float, *,
+         reach: float = 1.0, gain: float = 2e-5, vz_max: float = 0.2) -> RollLog:
+    """Roll once along ``direction`` through the centroid, holding ``force`` on the pin.
+
+    Kinematic pin (axis perpendicular to the direction, horizontal): start above the
+    dough at ``reach`` of its extent behind the centroid (1: its edge), lower it, and once it carries
+    90 % of ``force`` sweep it at SPEED to ``reach`` of the extent ahead, with a 1-D force
+    servo on the height ``z += clip(gain (F_z - F_target), +-vz_max dt)``.
+    """
+    d = np.asarray(direction, float)[:2]
+    d = d / np.linalg.norm(d)
+    axis = np.array([-d[1], d[0], 0.0])
+    c, _, _ = dough.principal_axes()
+    jj, ii = np.nonzero(dough.footprint())
+    along = (dough.x[ii] - c[0]) * d[0] + (dough.y[jj] - c[1]) * d[1]
+    start = c + reach * along.min() * d
+    travel = reach * (along.max() - along.min())
+    z = dough.table_z + dough.max_height() + RADIUS + 0.005
+    pin = RollingPin(np.array([start[0], start[1], z]), axis, RADIUS, LENGTH)
+    log = RollLog()
+    xy = start.copy()
+    v = np.zeros(3)
+    rolling = False
+    volume = dough.volume()
+    for _ in range(20000):
+        pin.center = np.array([xy[0], xy[1], z])
+        contact = dough.press(pin, v, DT)
+        now = dough.volume()
+        log.max_step_drift = max(log.max_step_drift, abs(now - volume) / volume)
+        volume = now
+        dz = float(np.clip(gain * (contact.force[2] - force), -vz_max * DT, vz_max * DT))
+        z += dz
+        rolling = rolling or contact.force[2] > 0.9 * force
+        vh = SPEED * d if rolling else np.zeros(2)
+        xy = xy + vh * DT
+        v = np.array([vh[0], vh[1], dz / DT])
+        if rolling:
+            log.fz.append(float(contact.force[2]))
+            log.volume.append(now)
+            if (xy - start) @ d >= travel:
+                return log
+    raise AssertionError("the scripted roll did not finish")
+
+
+def extent(dough: HeightFieldDough, direction: np.ndarray) -> float:
+    """Footprint length along a horizontal direction (m, cell centres + one cell)."""
+    jj, ii = np.nonzero(dough.footprint())
+    along = dough.x[ii] * direction[0] + dough.y[jj] * direction[1]
+    return float(along.max() - along.min()) + dough.cell
+
+
+def angle_deg(u: np.ndarray, v: np.ndarray) -> float:
+    """Angle between two lines (sign-free), degrees."""
+    cos = abs(float(u @ v)) / (np.linalg.norm(u) * np.linalg.norm(v))
+    return math.degrees(math.acos(min(cos, 1.0)))
+
+
+@pytest.fixture(scope="module")
+def rolled_three_times() -> dict[str, object]:
+    """A ball rolled 3 times at 30 N, each along the current 2nd principal direction."""
+    dough = HeightFieldDough(DoughParams(), seed=0)
+    v0 = dough.volume()
+    areas = [dough.area()]
+    logs = []
+    for _ in range(3):
+        _, _, vecs = dough.principal_axes()
+        logs.append(roll(dough, vecs[:, 1], 30.0))
+        areas.append(dough.area())
+    print("\nareas after each roll at 30 N (m^2):", " ".join(f"{a:.4f}" for a in areas))
+    return {"dough": dough, "v0": v0, "areas": areas, "logs": logs}
+
+
+# -- parameters and the initial dome -------------------------------------------------------
+@pytest.mark.parametrize("field_name, value", [
+    ("volume", 0.0), ("viscosity", -1.0), ("contact_stiffness", float("nan")),
+    ("yield_pressure", -5.0), ("lateral_fraction", 1.5), ("min_thickness", -0.001),
+    ("cell", 0.0), ("rolling_friction", -0.1), ("irregularity", 0.5),
+    ("deposit_gap_cells", 0.5), ("forward_share", -0.1), ("initial_radius", 0.5),
+])
+def test_params_name_the_bad_field(field_name: str, value: float) -> None:
+    with pytest.raises(ValueError, match=field_name):
+        DoughParams(**{field_name: value})
+
+
+def test_pin_validates_its_geometry() -> None:
+    with pytest.raises(ValueError, match="axis"):
+        RollingPin(np.zeros(3), [0.0, 0.0, 1.0], RADIUS, LENGTH)
+    with pytest.raises(ValueError, match="radius"):
+        RollingPin(np.zeros(3), X_AXIS, 0.0, LENGTH)
+    pin = RollingPin([0, 0, 0], [2.0, 0.0, 0.0], RADIUS, LENGTH)
+    assert np.allclose(pin.axis, X_AXIS)
+
+
+def test_initial_dome_holds_the_volume_and_the_seed_fixes_its_shape() -> None:
+    params = DoughParams()
+    a = HeightFieldDough(params, center_xy=(0.6, -0.1), table_z=0.75, seed=3)
+    assert a.volume() == pytest.approx(ball_volume(0.045), rel=1e-12)
+    assert a.area() == pytest.approx(math.pi * params.initial_radius ** 2, rel=0.08)
+    assert a.h.shape == (160, 160) and a.x.size == 160
+    c, vals, vecs = a.principal_axes()
+    assert np.allclose(c, (0.6, -0.1), atol=0.004)
+    assert vals[0] > vals[1] > 0.0                    # the seeded irregularity
+    b = HeightFieldDough(params, center_xy=(0.6, -0.1), table_z=0.75, seed=3)
+    assert np.array_equal(a.h, b.h)
+    other = HeightFieldDough(params, center_xy=(0.6, -0.1), table_z=0.75, seed=4)
+    assert angle_deg(vecs[:, 0], other.principal_axes()[2][:, 0]) > 5.0
+
+
+def test_principal_axes_of_a_known_ellipse() -> None:
+    dough = HeightFieldDough(seed=0)
+    angle = math.radians(30.0)
+    xx, yy = np.meshgrid(dough.x, dough.y)
+    u = xx * math.cos(angle) + yy * math.sin(angle)
+    w = -xx * math.sin(angle) + yy * math.cos(angle)
+    dough.h[:] = np.where((u / 0.10) ** 2 + (w / 0.05) ** 2 <= 1.0, 0.01, 0.0)
+    c, vals, vecs = dough.principal_axes()
+    assert np.allclose(c, 0.0, atol=1e-3)
+    assert vals[0] == pytest.approx(0.10 ** 2 / 4, rel=0.03)     # ellipse: a^2 / 4
+    assert vals[1] == pytest.approx(0.05 ** 2 / 4, rel=0.05)
+    assert angle_deg(vecs[:, 0], np.array([math.cos(angle), math.sin(angle)])) < 1.0
+    assert vecs[:, 0] @ vecs[:, 1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_heights_in_world_sample_the_grid() -> None:
+    dough = HeightFieldDough(seed=1)
+    jj, ii = np.nonzero(dough.footprint())
+    centres = dough.heights_in_world(dough.x[ii], dough.y[jj])
+    assert np.allclose(centres, dough.h[jj, ii])
+    assert np.allclose(dough.heights_in_world(dough.x[ii], dough.y[jj], method="nearest"),
+                       dough.h[jj, ii])
+    # between two centres the bilinear value is their mean; off the grid there is no dough
+    mid = dough.heights_in_world(np.array([0.5 * (dough.x[80] + dough.x[81])]),
+                                 np.array([dough.y[80]]))
+    assert mid[0] == pytest.approx(0.5 * (dough.h[80, 80] + dough.h[80, 81]))
+    assert np.all(dough.heights_in_world(np.array([5.0, -5.0]), np.array([0.0, 0.0])) == 0)
+    # a grid of image-like sample points sees the same area as area()
+    step = dough.cell / 4
+    gx = np.arange(dough.x[0] - dough.cell / 2 + step / 2, dough.x[-1] + dough.cell / 2, step)
+    sx, sy = np.meshgrid(gx, gx)
+    seen = np.count_nonzero(dough.heights_in_world(sx, sy) > 0) * step ** 2
+    assert seen == pytest.approx(dough.area(), rel=1e-9)
+    with pytest.raises(ValueError, match="method"):
+        dough.heights_in_world(sx, sy, method="cubic")
+
+
+def test_copy_is_independent() -> None:
+    dough = HeightFieldDough(seed=0)
+    twin = dough.copy()
+    pin = RollingPin([0.0, 0.0, dough.max_height() + RADIUS - 0.01], X_AXIS, RADIUS, LENGTH)
+    for _ in range(50):
+        dough.press(pin, np.zeros(3), DT)
+    assert not np.array_equal(dough.h, twin.h)
+    assert np.array_equal(twin.h, HeightFieldDough(seed=0).h)
+    snap = dough.snapshot()
+    snap[:] = 0.0
+    assert dough.volume() > 0.0
+
+
+# -- contact, yield and flow ---------------------------------------------------------------
+def pin_at_depth(dough: HeightFieldDough, depth: float, xy=(0.0, 0.0),
+                 axis=X_AXIS) -> RollingPin:
+    """A pin whose lowest point is ``depth`` below the dough's top (at its highest)."""
+    z = dough.table_z + dough.max_height() + RADIUS - depth
+    return RollingPin(np.array([xy[0], xy[1], z]), axis, RADIUS, LENGTH)
+
+
+def test_far_above_the_dough_nothing_happens() -> None:
+    dough = HeightFieldDough(seed=0)
+    before = dough.snapshot()
+    contact = dough.press(pin_at_depth(dough, -0.05), np.array([0.0, 0.1, 0.0]), DT)
+    assert isinstance(contact, PinContact) and not contact.in_contact
+    assert np.all(contact.force == 0.0) and np.all(contact.torque == 0.0)
+    assert np.array_equal(dough.h, before)
+
+
+def test_a_light_touch_is_elastic_and_does_not_flow() -> None:
+    params = DoughParams()
+    dough = HeightFieldDough(params, table_z=0.7, seed=0)
+    before = dough.snapshot()
+    depth = 0.8 * params.yield_pressure / params.contact_stiffness    # below yield
+    pin = pin_at_depth(dough, depth)
+    for _ in range(500):
+        contact = dough.press(pin, np.zeros(3), DT)
+    assert np.array_equal(dough.h, before)
+    assert contact.flowed_volume == 0.0
+    assert 0.9 * depth < contact.max_penetration <= depth
+    assert 0.0 < contact.force[2] < 5.0                    # the elastic penalty only
+    assert contact.force[2] == pytest.approx(
+        params.contact_stiffness * contact.max_penetration * contact.contact_area, rel=0.5)
+
+
+def test_above_yield_it_flows_and_conserves_volume_each_press() -> None:
+    dough = HeightFieldDough(seed=0)
+    v0 = dough.volume()
+    pin = pin_at_depth(dough, 0.01)
+    flowed = 0.0
+    for _ in range(200):
+        v = dough.volume()
+        contact = dough.press(pin, np.zeros(3), DT)
+        assert abs(dough.volume() - v) / v < 1e-12
+        flowed += contact.flowed_volume
+    assert flowed > 1e-6                                    # ~cm^3 moved
+    assert abs(dough.volume() - v0) / v0 < 1e-12
+    # it flowed until the pressure is back at yield: penetration -> p_y / k
+    assert contact.max_penetration < 0.01
+    assert dough.h.min() >= 0.0
+
+
+def test_the_normal_force_rises_with_penetration() -> None:
+    base = HeightFieldDough(seed=0)
+    forces = []
+    for depth in (0.001, 0.003, 0.006, 0.010, 0.015):
+        contact = base.copy().press(pin_at_depth(base, depth), np.zeros(3), DT)
+        forces.append(contact.force[2])
+    assert all(b > a for a, b in itertools.pairwise(forces))
+    assert forces[0] > 0.0
+
+
+def test_the_table_stops_a_pin_pushed_through() -> None:
+    params = DoughParams()
+    dough = HeightFieldDough(params, seed=0)
+    # a pin 1 mm into the table, level: the table's penalty, no dough below the pin's line
+    pin = RollingPin([0.0, 0.0, RADIUS - 0.001], X_AXIS, RADIUS, LENGTH)
+    contact = dough.press(pin, np.zeros(3), DT)
+    assert contact.table_force[2] == pytest.approx(params.table_stiffness * 0.001)
+    assert contact.force[2] > contact.table_force[2]        # the dough pushes too
+    # pushed down with 150 N for two seconds: the dough thins to min_thickness under the
+    # pin and the table holds it
+    dough = HeightFieldDough(params, seed=0)
+    z = RADIUS + 0.01
+    for _ in range(2000):
+        pin.center = np.array([0.0, 0.0, z])
+        contact = dough.press(pin, np.zeros(3), DT)
+        z += float(np.clip(2e-5 * (contact.force[2] - 150.0), -5e-5, 5e-5))
+    assert contact.force[2] == pytest.approx(150.0, rel=0.05)
+    assert contact.table_force[2] > 50.0
+    assert z - RADIUS > -0.002                              # ~F / k_table into the table
+    under = dough.h[79:81, 40:120]
+    assert under.min() >= params.min_thickness * (1 - 1e-9)
+    assert under.max() < 1.5 * params.min_thickness
+    # a tilted pin on the table: its low end carries the force -> a torque
+    tilted = RollingPin([0.0, 0.0, RADIUS - 0.001], [1.0, 0.0, 0.01], RADIUS, LENGTH)
+    table_only = HeightFieldDough(params, center_xy=(0.0, 0.3), seed=0)   # dough elsewhere
+    contact = table_only.press(tilted, np.zeros(3), DT)
+    assert contact.contact_area == 0.0 and contact.table_force[2] > 0.0
+    assert contact.torque[1] > 0.0       # force at -x (the low end) twists +y
+
+
+def test_torque_appears_when_the_contact_is_off_the_pins_centre() -> None:
+    base = HeightFieldDough(seed=0)
+    centred = base.copy().press(pin_at_depth(base, 0.004), np.zeros(3), DT)
+    off = base.copy().press(pin_at_depth(base, 0.004, xy=(0.06, 0.0)), np.zeros(3), DT)
+    # the dough is at -6 cm along the pin: r x F = (-0.06, 0, 0) x (0, 0, F) = (0, 0.06 F, 0)
+    assert abs(centred.torque[1]) < 0.01 * abs(off.torque[1])
+    assert off.torque[1] == pytest.approx(0.06 * off.force[2], rel=0.15)
+    assert abs(off.torque[0]) < 0.05 * abs(off.torque[1])
+
+
+def test_rolling_resistance_opposes_the_motion() -> None:
+    base = HeightFieldDough(seed=0)
+    pin = pin_at_depth(base, 0.006)
+    forward = base.copy().press(pin, np.array([0.0, SPEED, 0.0]), DT)
+    backward = base.copy().press(pin, np.array([0.0, -SPEED, 0.0]), DT)
+    assert forward.force[1] < 0.0 < backward.force[1]
+    assert forward.force[0] == pytest.approx(0.0, abs=0.05 * forward.force[2])
+
+
+# -- rolling -------------------------------------------------------------------------------
+def test_rolling_along_y_elongates_along_y() -> None:
+    dough = HeightFieldDough(seed=0)
+    ex = np.array([1.0, 0.0])
+    ey = np.array([0.0, 1.0])
+    x0, y0, a0 = extent(dough, ex), extent(dough, ey), dough.area()
+    roll(dough, ey, 30.0)
+    x1, y1, a1 = extent(dough, ex), extent(dough, ey), dough.area()
+    print(f"\nafter one roll along y: extent x {x0:.3f} -> {x1:.3f} m, "
+          f"y {y0:.3f} -> {y1:.3f} m, area {a0:.4f} -> {a1:.4f} m^2")
+    assert y1 - y0 > 2.0 * (x1 - x0) and y1 - y0 > 0.02
+    _, vals, vecs = dough.principal_axes()
+    assert angle_deg(vecs[:, 0], ey) < 15.0
+    assert vals[0] > 1.1 * vals[1]
+    # the next roll, along the new 2nd principal direction (~x), grows the area further
+    roll(dough, vecs[:, 1], 30.0)
+    assert dough.area() > 1.15 * a1
+    assert extent(dough, ex) > x1 + 0.01
+
+
+def test_three_rolls_reach_the_seeds_area_range(rolled_three_times) -> None:
+    areas = rolled_three_times["areas"]
+    assert all(b > a for a, b in itertools.pairwise(areas))
+    assert areas[0] < 0.012                     # a ball: inside the seed's first phase
+    assert 0.018 < areas[-1] < 0.045            # the seed: 0.012 -> 0.045 m^2 per demo
+
+
+def test_more_force_rolls_faster() -> None:
+    areas = {}
+    for force in (20.0, 40.0):
+        dough = HeightFieldDough(seed=0)
+        for _ in range(2):
+            roll(dough, dough.principal_axes()[2][:, 1], force)
+        areas[force] = dough.area()
+    print(f"\nareas after 2 rolls: 20 N {areas[20.0]:.4f}, 40 N {areas[40.0]:.4f} m^2")
+    assert areas[40.0] > 1.5 * areas[20.0] > 1.5 * 0.0095
+
+
+def test_volume_is_conserved_over_the_roll_sequence(rolled_three_times) -> None:
+    v0 = rolled_three_times["v0"]
+    dough = rolled_three_times["dough"]
+    logs = rolled_three_times["logs"]
+    assert sum(len(log.volume) for log in logs) > 3000          # many steps
+    assert max(log.max_step_drift for log in logs) < 1e-9
+    assert abs(dough.volume() - v0) / v0 < 1e-9
+    assert dough.h.min() >= 0.0
+
+
+def test_the_servo_holds_the_force_while_rolling(rolled_three_times) -> None:
+    for log in rolled_three_times["logs"]:
+        fz = np.array(log.fz)
+        assert abs(np.median(fz) - 30.0) < 1.5
+    # the last roll, on a wider, flatter dough, holds the force closely
+    fz = np.array(rolled_three_times["logs"][-1].fz)
+    assert fz[len(fz) // 10:].std() < 5.0
+
+
+def test_area_counts_cells_above_the_threshold() -> None:
+    dough = HeightFieldDough(seed=0)
+    assert dough.area() == pytest.approx(
+        np.count_nonzero(dough.h > AREA_MIN_HEIGHT) * dough.cell ** 2)
+    assert dough.area(min_height=0.02) < dough.area()
+    assert dough.footprint().sum() * dough.cell ** 2 == pytest.approx(dough.area())
+
+
+def test_refresh_after_editing_h_in_place() -> None:
+    dough = HeightFieldDough(seed=0)
+    dough.h[:] = 0.0
+    dough.h[70:90, 70:90] = 0.01                        # a 5 cm square, 1 cm thick
+    dough.refresh()
+    assert dough.max_height() == pytest.approx(0.01)
+    assert dough.area() == pytest.approx(0.05 ** 2)
+    contact = dough.press(pin_at_depth(dough, 0.003), np.zeros(3), DT)
+    assert contact.contact_area > 0.0 and contact.force[2] > 0.0
+
+
+def test_a_tilted_pin_presses_harder_at_its_low_end() -> None:
+    base = HeightFieldDough(seed=0)
+    level = pin_at_depth(base, 0.004)
+    tilted = RollingPin(level.center, [1.0, 0.0, 0.05], RADIUS, LENGTH)    # -x end lower
+    contact = base.copy().press(tilted, np.zeros(3), DT)
+    # the -x side carries more: the pressure centre is at s < 0, torque ~ (0, +, 0)
+    assert contact.force[2] > 0.0 and contact.torque[1] > 0.0
+
+
+def test_volume_is_conserved_at_the_grid_edge() -> None:
+    params = DoughParams(extent=0.16)                   # the dome nearly fills the grid
+    dough = HeightFieldDough(params, seed=2)
+    v0 = dough.volume()
+    roll(dough, np.array([1.0, 0.0]), 40.0)
+    assert dough.h[:, -1].max() > 0.0                   # dough was pushed onto the edge
+    assert abs(dough.volume() - v0) / v0 < 1e-9
+    assert dough.h.min() >= 0.0
+
+
+def test_a_pin_longer_than_the_padding_still_works() -> None:
+    dough = HeightFieldDough(seed=0)
+    twin = dough.copy()
+    axis = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
+    z = dough.max_height() + RADIUS - 0.006
+    short = RollingPin([0.0, 0.0, z], axis, RADIUS, LENGTH)
+    long = RollingPin([0.0, 0.0, z], axis, RADIUS, 0.8)   # beyond the stencil's padding
+    a = dough.press(short, np.zeros(3), DT)
+    b = twin.press(long, np.zeros(3), DT)
+    assert b.force[2] == pytest.approx(a.force[2], rel=1e-9)
+    assert np.allclose(dough.h, twin.h, atol=1e-15)
+    assert abs(twin.volume() - dough.volume()) / dough.volume() < 1e-12

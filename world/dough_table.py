@@ -1,0 +1,202 @@
+"""The dough-rolling world of the seed's Chapter 2 (Figure 2.2): an LWR with a rolling pin,
+a table with a dough on it, and a calibrated webcam above.
+
+The coupling of the plastic dough (numpy, ``world.dough``) to DART is in one place,
+:meth:`DoughTableWorld.step`: read the pin's pose and velocity from DART, let the dough
+react (``HeightFieldDough.press``, which also flows the dough), apply that wrench on the
+tool body at the TCP, step DART. The wrist F/T sensor reports the same wrench (with its
+noise) on the next observation.
+
+The camera is not read every tick (a render and a detection cost tens of ms): as in the
+seed, the robot *looks* at the dough when it is back home, :meth:`look`, and the
+observation carries the last percept (the dough's frame and area) until the next look.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from world.arm import ArmParams, LwrArm, rolling_pin
+from world.camera import (
+    PinholeCamera,
+    calibrate_plane_homography,
+    calibration_markers,
+    grid_layout,
+    render_top_view,
+    top_view_camera,
+)
+from world.dough import DoughParams, HeightFieldDough, PinContact, RollingPin
+from world.interface import Command, ObjectState, Observation
+from world.perception import DoughPercept, detect_dough
+
+_GRAVITY = (0.0, 0.0, -9.81)
+
+
+@dataclass(frozen=True)
+class DoughTableParams:
+    """The scene: where the dough lies, the table, the arm and the camera (SI, base frame).
+
+    The robot base is the world origin, mounted on the table top (``table_z`` = 0).
+    """
+
+    dough: DoughParams = field(default_factory=DoughParams)
+    dough_xy: tuple[float, float] = (0.55, 0.0)
+    table_z: float = 0.0
+    arm: ArmParams = field(default_factory=lambda: ArmParams(tool=rolling_pin()))
+    home: tuple[float, float, float] = (0.40, 0.0, 0.25)   # TCP home position (m)
+    camera_height: float = 1.2                              # m above the table
+    image_noise_std: float = 2.0                            # grey levels
+    table_xy: tuple[float, float, float, float] = (0.15, 0.95, -0.45, 0.45)  # table top bounds
+    dt: float = 0.001
+    seed: int = 0
+
+
+def home_pose(home: tuple[float, float, float], pin_axis_xy: tuple[float, float] = (0.0, 1.0)) -> np.ndarray:
+    """The TCP pose at ``home``: tool z pointing down, the pin's axis (tool y) along ``pin_axis_xy``."""
+    return pin_pose(np.asarray(home, dtype=float), np.asarray(pin_axis_xy, dtype=float))
+
+
+def pin_pose(position: np.ndarray, pin_axis_xy: np.ndarray) -> np.ndarray:
+    """A TCP pose with the pin horizontal along ``pin_axis_xy`` and tool z pointing down."""
+    y = np.array([pin_axis_xy[0], pin_axis_xy[1], 0.0])
+    y /= np.linalg.norm(y)
+    z = np.array([0.0, 0.0, -1.0])
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([np.cross(y, z), y, z])
+    pose[:3, 3] = position
+    return pose
+
+
+class DoughTableWorld:
+    """An LWR rolling a plastic dough on a table, watched by a top camera.
+
+    Implements the house world protocol (``observe``, ``step``, ``truth``, ``t``, ``dt``)
+    with ``Command.joint_torques``; ``set_hand_wrench`` lets a simulated teacher push the
+    wrist (above the F/T sensor) while the arm is in hand-guiding mode; ``look`` takes a
+    picture and perceives the dough.
+    """
+
+    def __init__(self, params: DoughTableParams = DoughTableParams()) -> None:
+        import dartpy as dart  # local: importing the module stays cheap
+
+        self.params = params
+        self._dt = float(params.dt)
+        self._world = dart.simulation.World()
+        self._world.setTimeStep(self._dt)
+        self._world.setGravity(list(_GRAVITY))
+        arm_params = replace(params.arm, seed=params.seed)
+        self.arm = LwrArm(self._world, arm_params)
+        q_home = self.arm.solve_ik(home_pose(params.home), np.asarray(arm_params.q_home))
+        self.arm.reset(q_home)
+        self.q_home = q_home
+        shape = arm_params.tool.shape
+        radius, length = (shape.size[0], shape.size[1]) if shape is not None else (0.025, 0.30)
+        self._pin = RollingPin(center=np.zeros(3), axis=np.array([0.0, 1.0, 0.0]),
+                               radius=float(radius), length=float(length))
+        self.dough = HeightFieldDough(params.dough, center_xy=params.dough_xy,
+                                      table_z=params.table_z, seed=params.seed)
+        self.camera: PinholeCamera = top_view_camera(params.dough_xy, params.table_z,
+                                                     params.camera_height)
+        layout = grid_layout(params.dough_xy)
+        markers = calibration_markers(self.camera, params.table_z, layout, seed=params.seed)
+        self.homography = calibrate_plane_homography(markers, layout)   # calibrated to the base
+        self._n = 0
+        self._hand = np.zeros(6)
+        self._contact = PinContact()
+        self._tool_wrench = np.zeros(6)
+        self._tau = np.zeros(self.arm.n_dofs)
+        self._images = 0
+        self.percept: DoughPercept | None = None
+
+    # -- protocol ---------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self._n * self._dt
+
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    @property
+    def world(self) -> Any:
+        return self._world
+
+    @property
+    def pin_radius(self) -> float:
+        return self._pin.radius
+
+    @property
+    def contact(self) -> PinContact:
+        """What the dough and table did to the pin in the last step."""
+        return self._contact
+
+    def set_hand_wrench(self, wrench: np.ndarray | None) -> None:
+        """A human hand's wrench on the wrist (world frame [f; tau]), held until changed."""
+        self._hand = np.zeros(6) if wrench is None else np.asarray(wrench, dtype=float).reshape(6)
+
+    def step(self, cmd: Command) -> None:
+        """Couple the dough to the pin, apply the torques, step DART once."""
+        if cmd.joint_torques is None:
+            raise ValueError("the dough table's arm is torque controlled: Command.joint_torques "
+                             "is required (run the primitive through the Cartesian impedance "
+                             "controller)")
+        arm = self.arm
+        pose = arm.tool_pose()
+        pin = self._pin
+        pin.center = pose[:3, 3]
+        pin.axis = pose[:3, 1] / np.linalg.norm(pose[:3, 1])   # the pin lies along tool y
+        contact = self.dough.press(pin, arm.tool_twist()[:3], self._dt)
+        wrench = np.concatenate([contact.force, contact.torque])   # about the pin centre = TCP
+        self._tau = arm.apply_torques(cmd.joint_torques)
+        if wrench.any():
+            arm.apply_tool_wrench(wrench)
+        if self._hand.any():
+            arm.apply_flange_wrench(self._hand)
+        self._world.step()
+        self._contact = contact
+        self._tool_wrench = wrench
+        self._n += 1
+
+    def observe(self) -> Observation:
+        s = self.arm.state(self._tool_wrench)
+        objects = {}
+        if self.percept is not None:
+            objects["dough"] = ObjectState(pose=self.percept.frame, area=self.percept.area)
+        return Observation(t=self.t, position=s.tool_pose[:3, 3].copy(),
+                           velocity=s.tool_twist[:3].copy(), force=-s.wrench[:3],
+                           objects=objects, arm=s)
+
+    def truth(self) -> dict[str, float]:
+        """True state of the last step: TCP, the dough's force on the pin, the dough."""
+        p = self.arm.tool_pose()[:3, 3]
+        c = self._contact
+        out = {"t": self.t}
+        out.update({f"tcp_{a}": float(v) for a, v in zip("xyz", p)})
+        out.update({f"pin_f{a}": float(v) for a, v in zip("xyz", c.force)})
+        out["contact_area"] = float(c.contact_area)
+        out["flowed_volume"] = float(c.flowed_volume)
+        return out
+
+    # -- the camera -------------------------------------------------------------------------
+    def capture(self) -> np.ndarray:
+        """A top-view RGB image of the table and dough now (seeded sensor noise)."""
+        self._images += 1
+        return render_top_view(self.camera, self.params.table_z, self.dough.heights_in_world,
+                               noise_std=self.params.image_noise_std,
+                               seed=self.params.seed * 1000 + self._images,
+                               table_xy=self.params.table_xy)
+
+    def look(self, image: np.ndarray | None = None) -> DoughPercept:
+        """Perceive the dough (Section 2.2) from ``image`` or a new picture; the
+        observation carries this percept until the next look."""
+        image = self.capture() if image is None else image
+        self.percept = detect_dough(image, self.homography, self.params.table_z,
+                                    roi_xy=self.params.table_xy)
+        return self.percept
+
+    def dough_truth(self) -> dict[str, float]:
+        """The dough's true volume, area and height (from the height field, not the camera)."""
+        return {"volume": self.dough.volume(), "area": self.dough.area(),
+                "max_height": self.dough.max_height()}
