@@ -90,6 +90,9 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--n", type=int, default=3, help="how many demonstrations (default 3)")
     c.add_argument("--out", type=Path, default=None, help="where they go (default ./demos/TASK)")
     c.add_argument("--seed", type=int, default=0, help="demonstration i uses seed SEED+i (dough, teacher, sensors)")
+    c.add_argument("--target-area", type=float, default=None, metavar="M2",
+                   help="the teacher stops when the dough is this large (default 0.045 m^2, the seed's)")
+    c.add_argument("--max-rolls", type=int, default=None, help="the teacher gives up after this many rolls (default 8)")
     c.add_argument("--overwrite", action="store_true", help="replace demonstration folders that exist")
     c.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     c.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -273,8 +276,18 @@ def _demo_record(args: argparse.Namespace) -> int:
     finally:
         kb.close()
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    from dataclasses import replace
+
+    from world.teacher import TeacherParams
+
+    changes = {k: v for k, v in (("target_area", args.target_area), ("max_rolls", args.max_rolls)) if v is not None}
     try:
-        results = record_demonstrations(args.task, args.n, out, dough=dough, seed=args.seed,
+        teacher = replace(TeacherParams(), **changes)
+    except ValueError as exc:
+        print(f"knowexec: error: --{str(exc).split('.')[1].split()[0].replace('_', '-')}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        results = record_demonstrations(args.task, args.n, out, dough=dough, seed=args.seed, teacher=teacher,
                                         plots=not args.no_plots, overwrite=args.overwrite, say=say)
     except SetupError as exc:
         print(f"knowexec: error: {exc}", file=sys.stderr)

@@ -104,6 +104,7 @@ def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions
     trace.event(world.t, "task_started", f"task {task.task} started", seed=options.seed)
     progress.line(f"task {task.task}: {len(task.sequence)} segment(s) per cycle, at most {task.cycles} cycle(s)")
     status, reason, cycle = SUCCEEDED, "", 0
+    _look(world)                       # a world with a camera perceives its objects before the plan starts
     _preflight(task, objects, world)  # every segment binds and its conditions resolve, before any motion
     wall0 = time.perf_counter()        # the real-time factor counts the run, not the set-up
     try:
@@ -121,6 +122,7 @@ def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions
             if task_stop is None:
                 reason = f"the sequence ran once and all {len(task.sequence)} segment(s) succeeded"
                 break
+            _look(world)               # back home: look again (Section 2.2) before deciding
             obs = world.observe()
             if task_stop(obs, {}):
                 reason = f"task stop holds: {task_stop.describe()}"
@@ -133,6 +135,13 @@ def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions
     progress.line(f"task {task.task} {status}: {reason}")
     return RunResult(task.task, status, reason, cycle, outcomes, world.t - t_task0,
                      time.perf_counter() - wall0, trace.ticks, trace=trace, world=world)
+
+
+def _look(world) -> None:
+    """Refresh a world's camera percepts (the dough's frame and area), if it has a camera."""
+    look = getattr(world, "look", None)
+    if callable(look):
+        look()
 
 
 def _check_objects(task: TaskSpec, objects: dict[str, ObjectSpec]) -> None:

@@ -51,7 +51,7 @@ GMM_SUFFIXES = (".gmm", ".txt")
 
 #: Object fields allowed per kind, beyond ``object`` and ``kind``. Fields that ObjectSpec has
 #: no attribute for go in ``extra``, as written: drawers/trays ``closing_contact`` {force (N),
-#: zone (m)}; dough ``volume`` (m^3), ``yield_pressure`` (Pa), ``viscosity`` (Pa*s),
+#: zone (m)}; dough ``volume`` (m^3), ``yield_pressure`` (Pa), ``viscosity`` (Pa*s/m, world.dough),
 #: ``initial_radius`` (m). A rigid object's ``mesh`` is ObjectSpec.mesh. Other keys are errors.
 KIND_FIELDS: dict[str, tuple[str, ...]] = {
     "drawer": ("pose", "mass", "load", "friction", "travel", "closing_contact"),

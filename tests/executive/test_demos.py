@@ -1,0 +1,97 @@
+"""Recording demonstrations from the simulated teacher and importing a user's own (the CLI too)."""
+import numpy as np
+import pytest
+
+from executive.cli import main
+from executive.demos import DemoSetupError, record_demonstrations
+from knowledge.demonstrations import (CHANNELS, list_demonstrations, read_demonstration,
+                                      read_ground_truth)
+from knowledge.loader import load_spec_file
+from world.teacher import TeacherParams
+
+ONE_ROLL = TeacherParams(max_rolls=1)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demos")
+    results = record_demonstrations("dough_rolling", 1, out, seed=7, teacher=ONE_ROLL)
+    return out, results
+
+
+def test_a_recorded_demonstration_reads_back_in_the_open_format(recorded):
+    out, (result,) = recorded
+    assert list_demonstrations(out) == [result.folder]
+    demo = read_demonstration(result.folder, load_images=True)
+    assert demo.data.shape[1] == len(CHANNELS) == 12
+    assert demo.rate_hz == 100.0
+    assert [(im.roll, im.label) for im in demo.images] == [(1, "begin"), (1, "end")]
+    assert demo.images[0].pixels.ndim == 3
+    meta = demo.metadata
+    assert meta["source"] == "simulated teacher" and meta["seed"] == 7 and meta["task"] == "dough_rolling"
+    assert np.asarray(meta["camera"]["homography"]).shape == (3, 3)
+    assert abs(result.volume_drift) < 1e-9
+
+
+def test_the_ground_truth_is_kept_apart(recorded):
+    _, (result,) = recorded
+    labels = read_ground_truth(result.folder)
+    assert [lab.phase for lab in labels] == ["reach", "roll", "back"]
+    assert (result.folder / "ground_truth" / "labels.csv").is_file()
+    assert "labels" not in read_demonstration(result.folder).metadata
+
+
+def test_plots_like_figures_2_3_and_2_1_are_written(recorded):
+    _, (result,) = recorded
+    names = sorted(p.name for p in result.plots)
+    assert names == ["dough_evolution.png", "recording.png"]
+    assert all(p.stat().st_size > 20_000 for p in result.plots)
+
+
+def test_the_dough_comes_from_its_object_spec(tmp_path):
+    spec = tmp_path / "dough.yaml"
+    spec.write_text("object: dough\nkind: dough\ninitial_radius: 0.5\n")
+    (obj,) = load_spec_file(spec)
+    with pytest.raises(DemoSetupError, match="object dough.*initial_radius"):
+        record_demonstrations("dough_rolling", 1, tmp_path / "out", dough=obj, teacher=ONE_ROLL)
+    assert not (tmp_path / "out").exists()                           # nothing half-written
+
+
+def test_existing_folders_are_not_overwritten_silently(recorded):
+    out, _ = recorded
+    with pytest.raises(DemoSetupError, match="already exists.*--overwrite"):
+        record_demonstrations("dough_rolling", 1, out, teacher=ONE_ROLL)
+
+
+def test_cli_record_plot_and_import(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("KNOWEXEC_KB", str(tmp_path / "kb"))
+    out = tmp_path / "demos"
+    assert main(["demo", "record", "dough_rolling", "--n", "1", "--max-rolls", "1", "--out", str(out),
+                 "--no-plots", "--quiet"]) == 0
+    table = capsys.readouterr().out
+    assert "demo_001" in table and "rolls" in table
+    folder = out / "demo_001"
+    assert main(["demo", "plot", str(folder)]) == 0
+    assert (folder / "plots" / "recording.png").is_file()
+    assert main(["demo", "import", str(folder), "--out", str(tmp_path / "copy")]) == 0
+    assert read_demonstration(tmp_path / "copy").n_samples == read_demonstration(folder).n_samples
+
+
+def test_cli_errors_are_one_line_with_the_fix(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("KNOWEXEC_KB", str(tmp_path / "kb"))
+    assert main(["demo", "record", "pancake_flipping", "--out", str(tmp_path / "x")]) == 2
+    assert "no simulated teacher for task 'pancake_flipping'; known: dough_rolling" in capsys.readouterr().err
+    csv = tmp_path / "mine.csv"
+    csv.write_text("time,x,y,z,roll,pitch,yaw,fx,fy,fz,tx,ty\n0,0,0,0,0,0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0,0,0,0,0,0\n")
+    assert main(["demo", "import", str(csv)]) == 2
+    err = capsys.readouterr().err
+    first, hint = err.splitlines()                                   # the message, then the fix
+    assert "mine.csv:1: missing column: tz" in first and "hint: name the columns" in hint
+    assert "Traceback" not in err
+    csv.write_text("t,x,y,z,roll,pitch,yaw,fx,fy,fz,tx,ty,tz\n0,0,0,0,0,0,0,0,0,0,0,0,0\n"
+                   "0.02,0,0,0,0,0,0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0,0,0,0,0,0,0\n")
+    assert main(["demo", "import", str(csv)]) == 2
+    err = capsys.readouterr().err
+    assert "line 4" in err or "row" in err
+    assert main(["demo", "record", "dough_rolling", "--max-rolls", "0", "--out", str(tmp_path / "y")]) == 2
+    assert "max-rolls" in capsys.readouterr().err
