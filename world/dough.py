@@ -6,57 +6,95 @@ direction. DART has no plastic material, so the dough lives here in numpy (DESIG
 "World"): each step the pin's pose goes in, :meth:`HeightFieldDough.press` flows the dough
 and returns the force and torque to apply to the pin's DART body.
 
-Model (each in one place, in :meth:`HeightFieldDough.press` and ``_flow``):
+Model (each in one place, in :meth:`HeightFieldDough.press`, ``_flow`` and ``_shift``):
 
 * **State.** ``h[j, i] >= 0``, the height of the dough's top above the table on a square
-  grid of cell centres ``(x[i], y[j])``; volume ``V = sum(h) cell^2``. The initial shape is
-  a seeded, slightly irregular half-ellipsoid dome (:func:`initial_dome`).
+  grid of cell centres ``(x[i], y[j])``; volume ``V = sum(h) cell^2`` (plus what is in
+  transit in a plug, below). The initial shape is a seeded, slightly irregular
+  half-ellipsoid dome (:func:`initial_dome`).
 * **Pin.** A cylinder of radius ``R``; its lower surface over the grid is
   ``z_pin = c_z + m s - sqrt(R^2 - d^2)`` for cells with axial coordinate ``|s| <= L/2``
   and horizontal distance ``|d| < R`` to the axis line (``m`` the axis slope: a small
   tilt is handled by projecting the axis on the table). Penetration
   ``delta = table_z + h - z_pin`` where positive.
 * **Contact.** Penalty pressure ``p = k delta`` (``contact_stiffness``).
-* **Flow (Bingham plastic in series with the penalty spring).** Where ``p > p_y`` the dough
-  thins at ``dh/dt = -(p - p_y) / eta`` (``viscosity`` ``eta``, Pa s/m), by no more than
-  brings ``p`` back to ``p_y`` and never below ``min_thickness``; under a pin pushed down at
-  a steady rate the pressure settles at ``p = p_y + eta |dh/dt|``.
-* **Redistribution (exact).** The volume removed from the flowing cells is deposited
-  ``deposit_gap_cells`` cells beyond the edges of the flowing region: a share
-  ``1 - lateral_fraction`` along the rolling direction ``u`` (horizontal, perpendicular to
-  the axis), per axial strip of one cell, ahead of and behind the patch (``forward_share``
-  ahead of a moving pin, 1/2 at rest); the rest sideways along the axis, per strip along
-  ``u``, beyond the patch's lateral edges (the dough's sides, or the pin's ends). Each
-  deposit is spread bilinearly on the four cell centres around its point, with weights
-  summing to one, so the volume is conserved to rounding (~1e-16 relative a step).
+* **Squeeze-flow yield.** The pressure a plastic layer of thickness ``h`` needs to flow
+  out from under a contact of width ``w`` grows as the layer thins:
+  ``p_flow = p_y (1 + w / (c h))``. This is Prandtl's (1923) solution for a perfectly
+  plastic layer squeezed between rough (sticking) plates, the "friction hill": the
+  pressure rises linearly from the edges and averages ``2k (1 + w / 4h)``, ``2k = p_y``
+  the layer's plane-strain flow stress (e.g. Hill 1950, *The Mathematical Theory of
+  Plasticity*, the compression of a block between rough plates; Johnson & Mellor,
+  *Engineering Plasticity*): ``c = 4`` (``squeeze_constant``). Per contact cell, ``w``
+  is the contact width along the rolling direction ``u`` of the cell's axial strip (its
+  contact cells times ``cell``) and ``h`` the layer between the pin's surface and the
+  table there (floored at ``min_thickness``). So a thick ball (``h >~ w``) flows at about
+  ``p_y`` and the pin sinks in, while a thin sheet under a wide contact needs several
+  times more: the pin rides on the dough at the height where the squeezed layer carries
+  the hand's force (a 6 mm sheet carries 40 N with the pin > 4 mm off the table).
+* **Flow (Bingham plastic in series with the penalty spring).** Where ``p > p_flow`` the
+  dough thins at ``dh/dt = -(p - p_flow) / eta`` (``viscosity`` ``eta``, Pa s/m), by no
+  more than brings ``p`` back to ``p_flow`` and never below ``min_thickness``; under a
+  pin pushed down at a steady rate the pressure settles at ``p = p_flow + eta |dh/dt|``.
+* **Redistribution (exact).** A share ``lambda = min((w + b h) / 2L, lateral_fraction)``
+  of the volume removed goes sideways: of a ``w x L`` patch (``w`` its mean width along
+  ``u``, ``L`` its axial length) the flow leaves by the nearest edge, which is an end for
+  ``w / 2L`` of it; a layer thicker than that also bulges out of the ends (``b h``,
+  ``h`` the mean layer, ``b = lateral_bulge``: the 3-D flow of a ball, plane strain for a
+  sheet). It lands per strip along ``u``, ``deposit_gap_cells`` beyond the strip's axial
+  flowing edges, half each side, spread bilinearly on the four cell centres around its
+  point. The rest goes along ``u``: ahead (``forward_share`` of it ahead of a moving pin,
+  1/2 at rest) and behind, where the dough beyond the contact is pushed out as a rigid
+  **plug** (it slides on the floured table; no bow wave piles up against the pin). A
+  side's squeezed volume is held until it makes up a whole cell of the plug's motion
+  along a grid axis (``_push``; a diagonal roll alternates x and y moves, Bresenham
+  style); then every cell of the dough's bounding box beyond the contact edge (half a
+  cell out, the whole half-plane) moves one cell and the gap that opens behind the plug
+  is refilled with the held volume in the gap's own profile (``_shift``): the dough
+  beyond keeps its shape and its far end moves out, so each roll elongates the dough
+  along the rolling direction and its principal directions swap from roll to roll. A
+  plug thinner than the contact edge takes only its share (the rest piles up just
+  outside the contact, thickening it); with no dough beyond the edge (rolling off the far
+  end) the volume lands there; when the pin leaves the dough the held volume lands on the
+  plug's first few cells (``_flush_side``). Every step conserves the volume to rounding
+  (~1e-16 relative; :meth:`HeightFieldDough.volume` counts the held volume).
 * **Force on the pin.** ``f = sum_i p_i A (z - d_i / sqrt(R^2 - d_i^2) u)``: the pressure
   acts along the cylinder's normal (``sqrt(R^2 - d^2)`` floored at 0.3 R, so the horizontal
   part is at most ~3 times the vertical), so the front of the contact pushes the pin
-  back; plus a rolling resistance
-  ``-mu F_n v / |v|`` on the horizontal motion (``rolling_friction``), and the bare table's
-  penalty ``table_stiffness * depth`` on the pin's lowest line. Torque about the pin
-  centre: ``a x sum_i s_i f_i`` (a normal force passes through the axis, so only its
-  axial lever ``s_i`` counts; the rolling resistance acts through the axle of a free
-  roller, at the pressure centre): an off-centre contact twists the wrist like the real
-  F/T sensor sees it.
+  back; plus a rolling resistance ``-mu F_n v / |v|`` on the horizontal motion
+  (``rolling_friction``, the axle's share), and the bare table's spring-damper on the
+  pin's lowest line, ``max(k_t depth - c_t v_z, 0)`` per point in contact
+  (``table_stiffness``, ``table_damping``: it damps a landing and never pulls). Torque
+  about the pin centre: ``a x sum_i s_i f_i`` (a normal force passes through the axis, so
+  only its axial lever ``s_i`` counts; the rolling resistance acts through the axle of a
+  free roller, at the pressure centre): an off-centre contact twists the wrist like the
+  real F/T sensor sees it.
 
 Speed: a call reads only the cells under the pin (a cached stencil of its footprint per
 axis direction, on a zero-padded copy of the grid so the stencil never leaves the array)
-and writes only the cells in contact and the deposit points. A pin above the dough returns
-after one comparison with a bound of the heights (the rows a deposit raised lose their
-bound until the pin leaves the dough; then all bounds are recomputed).
+and writes only the cells in contact and the sideways deposit points; a plug moves (a
+pass over the dough's bounding box, ~0.1 ms) every ~0.1 s of rolling. A pin above the
+dough returns after one comparison with a bound of the heights (the rows a deposit raised
+lose their bound until the pin leaves the dough; then all bounds are recomputed). About
+0.15 ms a press in contact with the teacher's rolls.
 
-Limits: the yield pressure does not grow as the sheet thins (no friction hill), so under a
-constant force the wide middle of the dough thins least and stays domed; only the pin's
-lower half touches (dough above its axis is ignored); no elastic recovery or slumping
-under gravity; rolls along a diagonal leave a ~1 mm corrugation with the cell's period;
-the grid's edge is a wall (deposits are kept on the grid, so dough pushed there piles up):
-keep the dough well inside ``extent``.
+Limits: a rolling pin's contact is its front quarter (no elastic recovery behind it), so
+its rolling resistance is about ``tan(theta / 2)`` of the normal force for a contact arc
+``theta``: the first roll of a ~60 mm ball, which must cut ~30 mm deep to make headway,
+costs 0.3-0.9 x the normal force (the dough's resistance to plowing, not the table), a
+rolled-out sheet 0.15-0.4 x. For ``h >> w`` a real plastic body needs up to Prandtl's
+punch pressure ``(2 + pi) k`` (folded into ``p_y``). Plugs move in whole cells (2.5 mm
+jumps of the dough beyond the contact) and hold up to a cell's worth of volume in transit
+(~1-2 % of it, not in ``h``, :meth:`area` or the camera) while the pin is on the dough;
+a plug is the whole half-plane beyond the contact, dough beyond the pin's ends included.
+Only the pin's lower half is a contact surface; no elastic recovery or slumping under
+gravity; the grid's edge is a wall (deposits and plugs stay on the grid, so dough pushed
+there piles up): keep the dough well inside ``extent``.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -65,6 +103,8 @@ _MIN_COS = 0.3              # sqrt(R^2 - d^2) >= 0.3 R in the pressure's directi
 _SPEED_EPS = 1e-3           # m/s: the rolling resistance is smoothed below this speed
 _TABLE_SAMPLES = 5          # points along the pin's lowest line for the table penalty
 _STENCIL_STEP = math.radians(0.25)   # axis directions sharing a footprint stencil
+_HALF_STEP = 1e-3           # m: pin half-lengths (tilted pins) rounded up for the caches
+_RIM_EVERY = 8              # flowing steps between measurements of the contact edges
 _PAD = 0.25                 # m of zero padding around the grid: pins with L/2 + R < ~0.24 m
 
 
@@ -81,41 +121,51 @@ class DoughParams:
     45 mm (3.8e-4 m^3, ~400 g of dough) sagged into a dome of 55 mm footprint radius and
     ~60 mm height (~0.0095 m^2 seen from above, inside the seed's first phase of
     < 0.012 m^2); rolled out to 0.045 m^2 it would be ~8.5 mm thick. ``yield_pressure``
-    2 kPa: a 20-40 N push on the 50-150 cm^2 a pin covers on such a dough flows, a touch of
-    a few newtons (or a penetration under ``p_y / k`` = 2 mm) does not. ``viscosity``
-    (Pa s/m, the excess pressure per thinning speed) is set so that a pin held at 30-40 N
-    and rolled at 0.1 m/s along the 2nd principal direction takes the dough from ~0.01 to
-    ~0.03-0.04 m^2 in 3 rolls and past 0.045 m^2 in 4-6 (the seed: 0.012 -> 0.045 m^2 over a
-    demonstration of a few rolls). ``contact_stiffness`` 1 MPa/m: 2 mm of elastic
-    penetration at yield. ``rolling_friction`` 0.1 and ``table_stiffness`` 1e5 N/m are
-    plausible values; ``cell`` 2.5 mm on a 0.40 m grid gives 160 x 160 cells.
+    6.5 kPa with the squeeze term (``squeeze_constant`` 4, Prandtl's): the simulated
+    teacher (``world.teacher``: 35-65 N at 4 cm/s along the 2nd principal direction) takes
+    the ball to >= 0.045 m^2 in 3-4 rolls with the pin riding >= 2 mm above the table, and
+    a 6 mm sheet carries 40 N; a touch of a few newtons (a penetration under
+    ``p_y / k`` = 0.65 mm) does not flow. ``viscosity`` 2e4 Pa s/m: nearly rate
+    independent (a few hundred Pa of excess at rolling speed; more, and the thinning dough
+    in front of the pin stiffens and plows). ``contact_stiffness`` 10 MPa/m: 0.65 mm of
+    elastic penetration at yield. ``lateral_fraction`` caps the sideways share,
+    ``lateral_bulge`` 3 sets how much a thick ball spreads sideways too (the ball's first
+    roll widens it ~5 cm while lengthening it ~7-10 cm). ``rolling_friction`` 0.05 (the
+    axle's share; the dough's own resistance comes from the contact's geometry) and
+    ``table_stiffness`` 1e5 N/m are plausible values; ``table_damping`` 1e3 N s/m damps
+    the ~5 kg the arm puts on the table (it rings at ~22 Hz undamped) at ~0.7 of
+    critical. ``cell`` 2.5 mm on a 0.40 m grid gives 160 x 160 cells.
     """
 
     volume: float = ball_volume(0.045)      # m^3
     initial_radius: float = 0.055            # m, footprint radius of the initial dome
-    yield_pressure: float = 2.0e3            # Pa
-    viscosity: float = 1.0e5                 # Pa s / m: dh/dt = -(p - p_y) / viscosity
-    contact_stiffness: float = 1.0e6         # Pa / m: p = k * penetration
+    yield_pressure: float = 6.5e3            # Pa, p_y: the flow pressure of a thick layer
+    squeeze_constant: float = 4.0            # c in p_flow = p_y (1 + w / (c h)) (Prandtl)
+    viscosity: float = 2.0e4                 # Pa s / m: dh/dt = -(p - p_flow) / viscosity
+    contact_stiffness: float = 1.0e7         # Pa / m: p = k * penetration
     min_thickness: float = 0.002             # m
-    lateral_fraction: float = 0.15           # share of displaced volume going sideways
+    lateral_fraction: float = 0.5            # cap on the share of displaced volume sideways
+    lateral_bulge: float = 3.0               # b in the sideways share (w + b h) / 2L
     cell: float = 0.0025                     # m, grid cell size
     extent: float = 0.40                     # m, side of the square grid
-    rolling_friction: float = 0.1            # horizontal resistance / normal force
+    rolling_friction: float = 0.05           # horizontal resistance / normal force (axle)
     table_stiffness: float = 1.0e5           # N / m, the bare table under the pin
+    table_damping: float = 1.0e3             # N s / m, on the pin's speed into the table
     deposit_gap_cells: float = 1.6           # cells beyond the flowing edge the dough lands
-    forward_share: float = 0.7               # share deposited ahead of a moving pin
+    forward_share: float = 0.7               # share pushed ahead of a moving pin
     share_speed: float = 0.01                # m/s, speed at which the forward bias sets in
     irregularity: float = 0.03               # relative seeded radius perturbation
 
     def __post_init__(self) -> None:
         positive = ("volume", "initial_radius", "viscosity", "contact_stiffness", "cell",
-                    "extent", "table_stiffness", "share_speed")
+                    "extent", "table_stiffness", "share_speed", "squeeze_constant")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"DoughParams.{name} must be a positive finite number, "
                                  f"got {value!r}")
-        for name in ("yield_pressure", "min_thickness", "rolling_friction"):
+        for name in ("yield_pressure", "min_thickness", "rolling_friction", "table_damping",
+                     "lateral_bulge"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"DoughParams.{name} must be >= 0 and finite, got {value!r}")
@@ -222,7 +272,9 @@ class HeightFieldDough:
     ``press`` is the per-step coupling to the pin; the rest are read-outs (volume, area,
     footprint, principal axes, samples for the camera). ``h`` is a view into a zero-padded
     array (so a pin's footprint stencil never leaves the array); after editing ``h`` in
-    place, call :meth:`refresh`.
+    place, call :meth:`refresh`. While a pin is on the dough its plugs may hold a little
+    squeezed volume not yet in ``h`` (:meth:`volume` counts it; it lands when the pin
+    leaves).
     """
 
     def __init__(self, params: DoughParams | None = None,
@@ -243,8 +295,8 @@ class HeightFieldDough:
         self.h = self._padded[pad:pad + n, pad:pad + n]          # a view
         self.h[:] = initial_dome(self.x, self.y, self.center_xy, p, seed)
         self._init_views()
-        self._shares = np.array([[1.0 - p.lateral_fraction], [p.lateral_fraction]])
         self._stencils: dict[tuple[int, float, float], _Stencil] = {}
+        self._plugs: _Plugs | None = None
         self._bins_cache: dict[tuple[float, float], _Bins] = {}
         self.refresh()
 
@@ -258,6 +310,7 @@ class HeightFieldDough:
         ys = self._y0 + np.arange(side) * self.cell
         xx, yy = np.meshgrid(xs, ys)
         self._zf = (xx + 1j * yy).ravel()                 # cell centres x + i y, flat
+        self._xs, self._ys = xs, ys                       # padded columns' x, rows' y
         self._corner_offsets = np.array([[0], [1], [side], [side + 1]])
         self._arange = np.arange(side * side)
         self._no_cells = np.zeros(0, dtype=np.intp)
@@ -280,8 +333,9 @@ class HeightFieldDough:
         return self.h.shape
 
     def volume(self) -> float:
-        """Dough volume ``sum(h) cell^2`` (m^3)."""
-        return float(self.h.sum()) * self.cell ** 2
+        """Dough volume ``sum(h) cell^2`` plus what a pin's plugs hold in transit (m^3)."""
+        held = 0.0 if self._plugs is None else sum(p.volume for p in self._plugs.side)
+        return float(self.h.sum()) * self.cell ** 2 + held
 
     def footprint(self, min_height: float = AREA_MIN_HEIGHT) -> np.ndarray:
         """Top-view mask (ny, nx) of the cells where the dough is thicker than ``min_height``."""
@@ -342,6 +396,10 @@ class HeightFieldDough:
         other._row_max = self._row_max.copy()
         other._bins_cache = {}
         other._stencils = self._stencils           # immutable entries: shared
+        if self._plugs is not None:
+            other._plugs = _Plugs(tuple(replace(plug, owed=list(plug.owed), need=list(plug.need))
+                                        for plug in self._plugs.side), self._plugs.last,
+                                  self._plugs.steps, self._plugs.rim)
         return other
 
     def heights_in_world(self, xs: np.ndarray, ys: np.ndarray, method: str = "bilinear",
@@ -410,8 +468,11 @@ class HeightFieldDough:
         tz = self.table_z
         low = cz - abs(slope) * half - rad         # the pin's lowest point
         # the bare table: a line of springs along the pin's lowest generatrix
-        t_fz, t_lever = self._table_line(cz, slope, half, rad) if low < tz else (0.0, 0.0)
+        t_fz, t_lever = (self._table_line(cz, slope, half, rad, float(pin_velocity[2]))
+                         if low < tz else (0.0, 0.0))
         if low >= tz + self._max_bound:
+            if self._plugs is not None:
+                self._flush()
             return _contact(a3, hor, 0.0, 0.0, t_fz, 0.0, 0.0, t_lever, 0.0, 0.0, 0.0, t_fz)
         thr = max(low - tz, 0.0)                    # bare table (h = 0) is not dough
         # candidates: cells of the pin's footprint (a cached stencil) above its lowest point
@@ -439,16 +500,38 @@ class HeightFieldDough:
         touch = pen > 0.0
         touch &= root2 > 0.0                        # the footprint's cells are a superset
         touch &= np.abs(sd.real) <= half
-        pen *= touch                                # 0 off the contact
-        n_touch = int(np.count_nonzero(touch))
+        tk = touch.nonzero()[0]
+        n_touch = tk.size
         if n_touch == 0:
             return self._no_contact(a3, hor, t_fz, t_lever)
+        g = g[tk]                                   # from here on: the contact cells only
+        hc = hc[tk]
+        sd = sd[tk]
+        pen = pen[tk]
+        sq = sq[tk]
         s = sd.real
+        d = sd.imag
         p = self.params
         k = p.contact_stiffness
+        # squeeze-flow yield: p_flow = p_y (1 + w / (c h)), w the contact width along u of
+        # the cell's axial strip (its cell count times a cell), h the gap between the pin's
+        # surface and the table there (the layer being squeezed)
+        bins = self._bins(half, rad)
+        strip = s + bins.off_s
+        strip *= 1.0 / self.cell
+        strip = strip.astype(np.intp)
+        counts = np.bincount(strip, None, bins.ns)
+        width = counts[strip]
+        thick = hc - pen
+        np.maximum(thick, p.min_thickness, out=thick)
+        gap = float(np.add.reduce(thick)) / n_touch          # mean layer thickness (m)
+        thick *= p.squeeze_constant / self.cell
+        np.divide(width, thick, out=thick)
+        thick += 1.0
         # Bingham flow behind the penalty spring:
-        #   dh = min((k pen - p_y) dt / eta, pen - p_y / k, h - h_min), clipped at 0
-        dh = pen - p.yield_pressure / k
+        #   dh = min((k pen - p_flow) dt / eta, pen - p_flow / k, h - h_min), clipped at 0
+        thick *= p.yield_pressure / k
+        dh = pen - thick
         dh *= min(k * dt / p.viscosity, 1.0)
         hc -= p.min_thickness
         np.minimum(dh, hc, out=dh)
@@ -457,8 +540,14 @@ class HeightFieldDough:
         flowing = (dh > 0.0).nonzero()[0]
         if flowing.size:
             v_roll = float(ax * pin_velocity[1] - ay * pin_velocity[0])
+            # sideways share: the part of a w x L patch nearer its ends, w / 2L, where a
+            # layer of thickness h also bulges out of the ends: (w + h) / 2L (capped)
+            span = float(np.count_nonzero(counts))
+            lateral = min(0.5 * (n_touch / span + p.lateral_bulge * gap / self.cell) / span,
+                          p.lateral_fraction)
             flowed = self._flow(g[flowing], sd[flowing], dh[flowing],
-                                (ax, ay, cx, cy, half, rad), v_roll, rows)
+                                hc[flowing] + p.min_thickness, strip[flowing],
+                                (ax, ay, cx, cy, half, rad), v_roll, lateral)
             pen -= dh
         # pressure after the flow, normal to the cylinder: f_i = p_i A (z - d_i/sqrt(.) u)
         fz_c = pen * (k * self.cell ** 2)
@@ -487,6 +576,8 @@ class HeightFieldDough:
     def _no_contact(self, a3: list[float], hor: float, t_fz: float, t_lever: float
                     ) -> PinContact:
         """The pin touches no dough: refresh stale height bounds, report the table only."""
+        if self._plugs is not None:
+            self._flush()
         if self._max_bound == np.inf:
             self.max_height()
         return _contact(a3, hor, 0.0, 0.0, t_fz, 0.0, 0.0, t_lever, 0.0, 0.0, 0.0, t_fz)
@@ -541,6 +632,7 @@ class HeightFieldDough:
     def _stencil(self, ax: float, ay: float, half: float, rad: float) -> _Stencil:
         """The footprint stencil for this axis direction and pin size (cached)."""
         angle = math.atan2(ay, ax) % math.pi                  # the footprint has a 2-fold axis
+        half = math.ceil(half / _HALF_STEP) * _HALF_STEP     # a tilting pin: one stencil
         key = (round(angle / _STENCIL_STEP), half, rad)
         stencil = self._stencils.get(key)
         if stencil is None:
@@ -550,110 +642,327 @@ class HeightFieldDough:
             self._stencils[key] = stencil
         return stencil
 
-    def _table_line(self, cz: float, slope: float, half: float, rad: float
+    def _table_line(self, cz: float, slope: float, half: float, rad: float, vz: float
                     ) -> tuple[float, float]:
-        """The table's penalty on the pin's lowest line: (vertical force, sum s f_z)."""
-        kt = self.params.table_stiffness
+        """The table's penalty on the pin's lowest line: (vertical force, sum s f_z).
+
+        A spring-damper per point of the line in contact, ``k_t depth - c_t v_z``, clipped
+        at 0 (the table pushes, never pulls); ``v_z`` the pin centre's vertical speed.
+        """
+        p = self.params
+        kt, ct = p.table_stiffness, p.table_damping
         if slope == 0.0:
-            return kt * (self.table_z - (cz - rad)), 0.0
+            return max(kt * (self.table_z - (cz - rad)) - ct * vz, 0.0), 0.0
         s = np.linspace(-half, half, _TABLE_SAMPLES)
-        f = kt / _TABLE_SAMPLES * np.maximum(self.table_z - (cz + slope * s - rad), 0.0)
+        depth = self.table_z - (cz + slope * s - rad)
+        f = np.where(depth > 0.0, np.maximum(kt * depth - ct * vz, 0.0), 0.0) / _TABLE_SAMPLES
         return float(f.sum()), float(s @ f)
 
-    def _flow(self, g: np.ndarray, sd: np.ndarray, dh: np.ndarray,
-              frame: tuple[float, ...], v_roll: float, window: tuple[int, int, int, int]
+    def _flow(self, g: np.ndarray, sd: np.ndarray, dh: np.ndarray, hc: np.ndarray,
+              strip: np.ndarray, frame: tuple[float, ...], v_roll: float, lateral: float
               ) -> float:
-        """Remove ``dh`` from the contact cells ``g`` (flat indices) and deposit it outside.
+        """Remove ``dh`` from the contact cells ``g`` (flat indices) and put it elsewhere.
 
         ``sd``: the cells' axial and rolling-direction coordinates from the pin centre as
-        ``s + i d`` (contiguous complex); ``frame`` = (a_x, a_y, c_x, c_y, half-length, radius) of the pin;
-        ``window`` the grid window (j0, j1, i0, i1) holding the contact cells.
-        Rolling share ``1 - lateral_fraction``: per axial strip of width ``cell``, at
-        ``deposit_gap_cells`` beyond the strip's flowing edges along ``u`` (ahead, ``+u``, a
-        share ``1/2 + (forward_share - 1/2) tanh(v_u / share_speed)``, the rest behind).
-        Lateral share: per strip along ``u`` (width ``cell``), as far beyond the strip's
-        axial flowing edges, half each side. Each deposit is spread bilinearly
-        on the 4 cell centres around its point (clamped into the grid; weights sum to 1),
-        so the volume is conserved to rounding. Returns the volume moved (m^3).
+        ``s + i d`` (contiguous complex); ``hc`` their heights before the flow; ``strip``
+        their axial strip keys; ``frame`` = (a_x, a_y, c_x, c_y, half-length, radius);
+        ``lateral`` the sideways share. Sideways: per strip along ``u`` (width ``cell``),
+        ``deposit_gap_cells`` beyond the strip's axial flowing edges, half each side,
+        spread bilinearly (:meth:`_deposit`). The rest, ahead (``+u``, a share ``1/2 +
+        (forward_share - 1/2) tanh(v_u / share_speed)``) and behind: into the plug on
+        that side (:meth:`_push`). Returns the volume moved (m^3).
         """
         ax, ay, cx, cy, half, rad = frame
         p = self.params
-        inv = 1.0 / self.cell
-        bins = self._bins(half, rad)
-        ns, nb = bins.ns, bins.ns + bins.nd
-        # bin keys, interleaved per cell: axial strip (rolling share) in [0, ns), strip
-        # along u (lateral share) in [ns, nb); each bin measures the other coordinate
+        cell = self.cell
+        inv = 1.0 / cell
+        flat = self._flat
         s = sd.real
         d = sd.imag
-        keys = np.empty((2, s.size))
-        np.add(s, bins.off_s, out=keys[0])
-        np.add(d, bins.off_d, out=keys[1])
-        keys *= inv
-        keys = keys.astype(np.intp).ravel()
-        coord = np.concatenate((d, s))              # the extent each bin measures
-        # per-bin contact extents (row 0 max, row 1 min), moved out by the gap
-        ext = bins.ext_init.copy()
-        np.maximum.at(ext[0], keys, coord)
-        np.minimum.at(ext[1], keys, coord)
-        ext += bins.gaps
-        # per-bin deposit heights, split over the two sides (ahead/behind, +a/-a)
+        moved = float(np.add.reduce(dh))
+        if lateral > 0.0:
+            bins = self._bins(half, rad)
+            keys = d + bins.off_d
+            keys *= inv
+            keys = keys.astype(np.intp)                   # strip along u
+            ext = bins.ext_init.copy()                    # (2, nd): axial max, min
+            np.maximum.at(ext[0], keys, s)
+            np.minimum.at(ext[1], keys, s)
+            ext += bins.gaps
+            pts = ext + bins.centre_d                     # s + i d, pin frame
+            pts *= complex(ax, ay) * inv                  # grid units
+            pts += complex((cx - self._x0) * inv, (cy - self._y0) * inv)
+            vol = np.bincount(keys, dh, bins.nd)
+            vol *= 0.5 * lateral
+            reach = ((half * abs(ax) + rad * abs(ay)) * inv + 3.0,
+                     (half * abs(ay) + rad * abs(ax)) * inv + 3.0)
+            fx0, fy0 = (cx - self._x0) * inv, (cy - self._y0) * inv
+            box = (int(fy0 - reach[1]), int(fy0 + reach[1]) + 2,
+                   int(fx0 - reach[0]), int(fx0 + reach[0]) + 2)
+            self._deposit(pts.ravel(), np.concatenate((vol, vol)), box, g, dh)
+        else:
+            np.subtract.at(flat, g, dh)
+        # the rolling share pushes the plugs ahead and behind
+        plugs = self._plugs
+        if plugs is None:
+            plugs = self._plugs = _Plugs()
+        plugs.last = (sd, dh, strip, frame)
+        rolling = (1.0 - lateral) * moved * cell * cell
+        if rolling <= 0.0:
+            return moved * cell * cell
+        if plugs.steps % _RIM_EVERY == 0:       # the contact edges' cross-sections, int h ds
+            rim = 1.5 * cell
+            front, back = float(np.maximum.reduce(d)), float(np.minimum.reduce(d))
+            plugs.rim = (float(np.add.reduce(hc, where=d >= front - rim)) * cell / 1.5,
+                         float(np.add.reduce(hc, where=d <= back + rim)) * cell / 1.5)
+        plugs.steps += 1
         ahead = 0.5 + (p.forward_share - 0.5) * math.tanh(v_roll / p.share_speed)
-        share = bins.share
-        share[0, :ns] = ahead
-        share[1, :ns] = 1.0 - ahead
-        weight = (self._shares * dh).ravel()                      # (1 - lf, lf) x dh
-        vol = share * np.bincount(keys, weight, nb)               # (2, nb)
-        # deposit points in the pin frame, s + i d: (centre, extent) for the axial strips,
-        # (extent, centre) for the u-strips; then to grid units f = (c + (s + i d) a - o) / cell
-        pts = ext * bins.ext_unit
-        pts += bins.centre_pt
-        pts = pts.ravel()
+        if ahead > 0.0:
+            self._push(plugs.side[0], ahead * rolling, plugs.rim[0], frame)
+        if ahead < 1.0:
+            self._push(plugs.side[1], (1.0 - ahead) * rolling, plugs.rim[1], frame)
+        return moved * cell * cell
+
+    def _bow(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Points (grid units) just outside the last contact on side ``k`` (0: +u, 1: -u):
+        per axial strip, ``deposit_gap_cells`` and one and two cells more beyond its
+        flowing edge, and their weights (a third of what the strip squeezed out, each):
+        where a plug's volume lands when there is none to take it."""
+        sd, dh, strip, frame = self._plugs.last
+        ax, ay, cx, cy, half, rad = frame
+        bins = self._bins(half, rad)
+        inv = 1.0 / self.cell
+        d = sd.imag
+        out = self.params.deposit_gap_cells * self.cell
+        if k == 0:
+            ext = np.full(bins.ns, -rad)
+            np.maximum.at(ext, strip, d)
+        else:
+            ext = np.full(bins.ns, rad)
+            np.minimum.at(ext, strip, d)
+            out = -out
+        step = math.copysign(self.cell, out)
+        pts = bins.centre_s + 1j * (ext + np.array([[out], [out + step], [out + 2 * step]]))
         pts *= complex(ax, ay) * inv
         pts += complex((cx - self._x0) * inv, (cy - self._y0) * inv)
-        fx = pts.real
-        fy = pts.imag
-        vol = vol.ravel()
-        side, lo, hi = self._side, self._pad, self._pad + self.x.size - 1   # interior
-        j0, j1, i0, i1 = window
-        near_edge = i0 < lo + 4 or j0 < lo + 4 or i1 > hi - 3 or j1 > hi - 3
-        if near_edge:                               # keep every deposit on the grid
-            np.clip(fx, lo, hi, out=fx)
-            np.clip(fy, lo, hi, out=fy)
+        weights = np.bincount(strip, dh, bins.ns)
+        return pts.ravel(), np.concatenate((weights, weights, weights))
+
+    def _push(self, plug: _Plug, volume: float, area: float, frame: tuple[float, ...]
+              ) -> None:
+        """Add ``volume`` (m^3) squeezed out on ``plug``'s side (``plug.sign`` +1: +u, -1: -u).
+
+        The dough beyond the contact on that side is pushed out as a rigid plug (it slides
+        on the floured table): the squeezed volume is held (``_plugs``, counted in
+        :meth:`volume`) until it makes up a whole cell of the plug's motion along a grid
+        axis; then the plug moves one cell (:meth:`_shift`) and the held volume refills
+        the gap it leaves. ``area``: the contact edge's cross-section (``int h ds``, m^2);
+        a plug thinner than that takes only its share, the rest piles up just outside the
+        contact (which thickens the plug).
+        """
+        cell = self.cell
+        if plug.area <= 0.0:
+            plug.area = max(area, self.params.min_thickness * cell)
+        if area > plug.area:
+            into = plug.area / area
+            pts, weights = self._bow(0 if plug.sign > 0.0 else 1)
+            total = float(np.add.reduce(weights))
+            if total > 0.0:
+                weights *= (1.0 - into) * volume / (total * cell * cell)
+                self._deposit(pts, weights)
+                volume *= into
+        plug.volume += volume
+        move = plug.sign * volume / plug.area
+        owed = plug.owed
+        owed[0] -= move * frame[1]                  # the plug's motion along u = (-a_y, a_x)
+        owed[1] += move * frame[0]
+        if plug.volume > 3.0 * plug.area * cell:    # behind: catch up on the main axis
+            main = 0 if abs(frame[1]) > abs(frame[0]) else 1
+            owed[main] = math.copysign(max(abs(owed[main]), cell), owed[main] or plug.sign)
+        for axis in (0, 1):
+            if abs(owed[axis]) >= cell and plug.volume >= plug.need[axis]:
+                step = 1 if owed[axis] > 0.0 else -1
+                if self._shift(plug, axis, step, frame):
+                    owed[axis] -= step * cell
+                    plug.need[axis] = 0.0
+
+    def _edge(self, plug: _Plug) -> float:
+        """The last contact's extent along ``u`` on ``plug``'s side (m, from the pin's axis)."""
+        d = self._plugs.last[0].imag
+        return float(np.maximum.reduce(d) if plug.sign > 0.0 else np.minimum.reduce(d))
+
+    def _shift(self, plug: _Plug, axis: int, step: int, frame: tuple[float, ...]) -> bool:
+        """Move the plug (the dough beyond the contact's edge on its side) one cell along
+        grid ``axis`` (0: x, 1: y) by ``step`` and refill the gap with its held volume.
+
+        The plug: the cells of the dough's bounding box beyond the contact edge (by half a
+        cell; the whole half-plane, so the plug has no sides to tear along). Cells on the
+        grid's last row/column do not move (the wall). The gap cells (plug cells nothing moved into) get back what they held,
+        from the held volume (scaled down if it holds less). With less dough beyond the
+        edge than is held there is no plug: the held volume lands on :meth:`_flush`'s
+        points (in front of the contact) instead. A shift along the main direction that
+        would need more than is held waits (returns False; the gap's volume becomes the
+        plug's cross-section estimate). Conserves the volume exactly (to rounding).
+        """
+        ax, ay, cx, cy = frame[:4]
+        sign, edge = plug.sign, self._edge(plug)
+        lo, hi = self._pad, self._pad + self.x.size          # interior [lo, hi)
+        j0, j1 = self._rows
+        i0, i1 = self._cols
+        # the rows and columns of the dough's box that reach beyond the edge (a half-plane)
+        thr = sign * edge + 0.5 * self.cell
+        across_y = sign * ax * (self._ys[j0:j1] - cy)
+        across_x = -sign * ay * (self._xs[i0:i1] - cx)
+        rows = np.nonzero(across_y > thr - max(across_x[0], across_x[-1]))[0]
+        cols = np.nonzero(across_x > thr - max(across_y[0], across_y[-1]))[0]
+        if rows.size == 0 or cols.size == 0:
+            self._flush_side(plug)
+            return True
+        j0, j1 = j0 + int(rows[0]), j0 + int(rows[-1]) + 1
+        i0, i1 = i0 + int(cols[0]), i0 + int(cols[-1]) + 1
+        if axis == 0:
+            i0, i1 = (i0, min(i1 + 1, hi)) if step > 0 else (max(i0 - 1, lo), i1)
+        else:
+            j0, j1 = (j0, min(j1 + 1, hi)) if step > 0 else (max(j0 - 1, lo), j1)
+        if i1 - i0 < 2 or j1 - j0 < 2:
+            self._flush_side(plug)
+            return True
+        d = self._across(j0, j1, i0, i1, ax, ay, cx, cy)
+        region = sign * d > thr
+        # the wall: the window's last row/column in the direction of motion stays
+        wall = (slice(None), -1 if step > 0 else 0) if axis == 0 else (-1 if step > 0 else 0,)
+        region[wall] = False
+        h = self._padded[j0:j1, i0:i1]
+        moved = h * region
+        if float(moved.sum()) * self.cell ** 2 < plug.volume:     # no plug to push
+            self._flush_side(plug)
+            return True
+        dst = [slice(None), slice(None)]
+        src = [slice(None), slice(None)]
+        dim = 1 - axis                                  # array dimension of grid axis
+        dst[dim] = slice(1, None) if step > 0 else slice(None, -1)
+        src[dim] = slice(None, -1) if step > 0 else slice(1, None)
+        dst, src = tuple(dst), tuple(src)
+        gap = region.copy()
+        gap[dst] &= ~region[src]                        # plug cells nothing moves into
+        old = moved[gap]
+        held = float(old.sum()) * self.cell ** 2
+        comp = abs(ay) if axis == 0 else abs(ax)        # the shift's share of u
+        if comp > 0.3:                                  # measure the cross-section
+            plug.area = held / (self.cell * comp)
+        if held > plug.volume:                          # not enough held yet: wait
+            plug.need[axis] = held
+            return False
+        h -= moved
+        h[dst] += moved[src]
+        refill = min(plug.volume, held)
+        if held > 0.0:
+            h[gap] += old * (refill / held)
+            plug.volume -= refill
+        self._row_max[j0:j1] = np.inf
+        self._max_bound = np.inf
+        self._rows = (min(self._rows[0], j0), max(self._rows[1], j1))
+        self._cols = (min(self._cols[0], i0), max(self._cols[1], i1))
+        return True
+
+    def _across(self, j0: int, j1: int, i0: int, i1: int, ax: float, ay: float, cx: float,
+                cy: float) -> np.ndarray:
+        """``d`` (along ``u`` from the pin centre) of the cells in rows j0:j1, columns i0:i1."""
+        return ((self._ys[j0:j1] - cy) * ax)[:, None] - ((self._xs[i0:i1] - cx) * ay)[None, :]
+
+    def _flush(self) -> None:
+        """The pin left the dough: land the plugs' held volume (:meth:`_flush_side`)."""
+        for k, plug in enumerate(self._plugs.side):
+            if plug.volume > 0.0:
+                self._flush_side(plug, k)
+        self._plugs = None
+
+    def _flush_side(self, plug: _Plug, k: int | None = None) -> None:
+        """Land a plug's held volume: on the plug's first few cells beyond the contact edge
+        in proportion to what they hold (a little thicker, not a ridge), or, with no dough
+        there, just outside the last contact (:meth:`_bow`: the dough piles up there)."""
+        volume, plug.volume = plug.volume, 0.0
+        if k is None:
+            k = 0 if plug.sign > 0.0 else 1
+        ax, ay, cx, cy = self._plugs.last[3][:4]
+        edge = self._edge(plug)
+        j0, j1 = self._rows
+        i0, i1 = self._cols
+        if j1 > j0 and i1 > i0:
+            out = self._across(j0, j1, i0, i1, ax, ay, cx, cy)
+            out *= plug.sign
+            out -= plug.sign * edge
+            band = (out > 0.5 * self.cell) & (out <= 4.5 * self.cell)
+            h = self._padded[j0:j1, i0:i1]
+            there = h * band
+            held = float(there.sum()) * self.cell ** 2
+            if held > volume:
+                h += there * (volume / held)
+                self._row_max[j0:j1] = np.inf
+                self._max_bound = np.inf
+                return
+        pts, weights = self._bow(k)
+        total = float(np.add.reduce(weights))
+        heights = volume / self.cell ** 2
+        if total > 0.0:
+            self._deposit(pts, weights * (heights / total))
+        else:
+            self._deposit(pts[:1], np.array([heights]))
+
+    def _deposit(self, pts: np.ndarray, vol: np.ndarray,
+                 box: tuple[int, int, int, int] | None = None,
+                 g: np.ndarray | None = None, dh: np.ndarray | None = None) -> None:
+        """Add volumes ``vol`` (in cell heights: m^3 / cell^2) at points ``pts`` (grid units
+        x + i y, padded grid), each spread bilinearly on the 4 cell centres around it
+        (clamped into the grid; weights sum to 1, so the volume is conserved to rounding);
+        and, in the same pass, take ``dh`` from the cells ``g``. ``box``: rows and columns
+        (j0, j1, i0, i1) known to hold the receiving cells (else they are computed)."""
+        lo, hi = self._pad, self._pad + self.x.size - 1 - 1e-9        # interior
+        fx = np.maximum(pts.real, lo)
+        np.minimum(fx, hi, out=fx)
+        fy = np.maximum(pts.imag, lo)
+        np.minimum(fy, hi, out=fy)
         ix = fx.astype(np.intp)
         iy = fy.astype(np.intp)
-        if near_edge:
-            np.minimum(ix, hi - 1, out=ix)
-            np.minimum(iy, hi - 1, out=iy)
-        fx = fx - ix                                # fractions within the cell
-        fy = fy - iy
-        m = vol.size
-        wts = np.empty((4, m))                      # corners (0,0), (1,0), (0,1), (1,1)
-        upper = vol * fy
-        vol -= upper                                # the lower row's share
-        np.multiply(vol, fx, out=wts[1])
-        np.subtract(vol, wts[1], out=wts[0])
-        np.multiply(upper, fx, out=wts[3])
-        np.subtract(upper, wts[3], out=wts[2])
-        iy *= side
+        fx -= ix                                    # fractions within the cell
+        fy -= iy
+        n = vol.size
+        wts = np.empty(4 * n + (0 if g is None else g.size))   # corners (0,0), (1,0), (0,1), (1,1)
+        w0, w1, w2, w3 = wts[:n], wts[n:2 * n], wts[2 * n:3 * n], wts[3 * n:4 * n]
+        np.multiply(vol, fy, out=w2)                # the upper row's share
+        np.subtract(vol, w2, out=w0)
+        np.multiply(w0, fx, out=w1)
+        w0 -= w1
+        np.multiply(w2, fx, out=w3)
+        w2 -= w3
+        if box is None:
+            box = (int(np.minimum.reduce(iy)), int(np.maximum.reduce(iy)) + 2,
+                   int(np.minimum.reduce(ix)), int(np.maximum.reduce(ix)) + 2)
+        iy *= self._side
         iy += ix                                    # flat index of the lower-left corner
         idx = (iy + self._corner_offsets).ravel()
-        flat = self._flat
-        np.subtract.at(flat, g, dh)
-        np.add.at(flat, idx, wts.ravel())
-        # deposits raise cells: keep the height bounds and the dough's bounding box valid
-        # (the receiving cells lie in rows r0..r1-1, columns c0..c1-1)
-        r0 = max(int(g[0]) // side - 3, lo)                 # g is sorted
-        r1 = min(int(g[-1]) // side + 4, hi + 1)
-        c0, c1 = max(window[2] - 3, lo), min(window[3] + 3, hi + 1)   # the stencil's columns
-        # the raised rows lose their bound until the pin leaves the dough (see press)
+        if g is not None:
+            idx = np.concatenate((idx, g))
+            np.negative(dh, out=wts[4 * n:])
+        np.add.at(self._flat, idx, wts)
+        self._raised(box)
+
+    def _raised(self, box: tuple[int, int, int, int]) -> None:
+        """Cells in rows box[0]:box[1], columns box[2]:box[3] may have been raised: keep the
+        height bounds and the dough's bounding box valid (the raised rows lose their bound
+        until the pin leaves the dough, see press)."""
+        top = self._pad + self.x.size
+        r0, r1 = max(box[0], self._pad), min(box[1], top)
+        c0, c1 = max(box[2], self._pad), min(box[3], top)
         self._row_max[r0:r1] = np.inf
         self._max_bound = np.inf
         self._rows = (min(self._rows[0], r0), max(self._rows[1], r1))
         self._cols = (min(self._cols[0], c0), max(self._cols[1], c1))
-        return float(np.add.reduce(dh)) * self.cell ** 2
 
     def _bins(self, half: float, rad: float) -> _Bins:
-        """The bin layout for a pin of this half-length and radius (cached)."""
+        """The bin layout for a pin of this half-length (or a little more) and radius
+        (cached)."""
+        half = math.ceil(half / _HALF_STEP) * _HALF_STEP
         key = (half, rad)
         bins = self._bins_cache.get(key)
         if bins is None:
@@ -661,6 +970,28 @@ class HeightFieldDough:
                                self.params.deposit_gap_cells * self.cell)
             self._bins_cache = {key: bins}
         return bins
+
+
+@dataclass
+class _Plug:
+    """The dough pushed out on one side of the contact (see ``HeightFieldDough._push``)."""
+
+    volume: float = 0.0                  # m^3 squeezed out, not yet landed
+    area: float = 0.0                    # m^2, the plug's cross-section along u (estimate)
+    owed: list[float] = field(default_factory=lambda: [0.0, 0.0])   # m of motion, x and y
+    need: list[float] = field(default_factory=lambda: [0.0, 0.0])   # m^3 a shift waits for
+    sign: float = 1.0                    # +1: the +u side, -1: the -u side
+
+
+@dataclass
+class _Plugs:
+    """The plugs on the +u (``side[0]``) and -u (``side[1]``) sides of a pin in contact,
+    and the last flow (contact cells ``s + i d``, ``dh``, strip keys, pin frame)."""
+
+    side: tuple[_Plug, _Plug] = field(default_factory=lambda: (_Plug(), _Plug(sign=-1.0)))
+    last: tuple = ()
+    steps: int = 0                       # flowing steps so far (the rims are re-measured)
+    rim: tuple[float, float] = (0.0, 0.0)   # m^2, the contact edges' int h ds (+u, -u)
 
 
 @dataclass(frozen=True)
@@ -686,39 +1017,35 @@ class _Stencil:
         return _Stencil(np.sort((dj * side + di)[inside]), reach)
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Bins:
-    """Bins of the contact cells for the redistribution (one layout per pin size).
+    """Strips of the contact cells for the redistribution (one layout per pin size).
 
-    Bins ``[0, ns)`` are axial strips of width ``cell`` (key ``(s + off_s) / cell``),
-    ``[ns, ns + nd)`` strips along ``u`` (key ``(d + off_d) / cell``, ``off_d`` includes
-    the ``ns`` shift).
+    ``ns`` axial strips of width ``cell`` (key ``(s + off_s) / cell``, centres
+    ``centre_s``) and ``nd`` strips along ``u`` (key ``(d + off_d) / cell``, centres
+    ``i centre_d``, initial axial extents ``ext_init`` (max, min), ``gaps`` = (+gap, -gap)).
     """
 
     ns: int
     nd: int
     off_s: float
     off_d: float
-    ext_unit: np.ndarray     # (nb,) complex: where the extent goes (i d for strips, s)
-    centre_pt: np.ndarray    # (nb,) complex: the bin centre as a point (s, or i d)
-    is_roll: np.ndarray      # (nb,) True for the axial strips
-    ext_init: np.ndarray     # (2, nb) initial max/min extents (finite; empty bins unused)
-    gaps: np.ndarray         # (2, 1) +gap for the max side, -gap for the min side
-    share: np.ndarray        # (2, nb) scratch: share of each side
+    centre_s: np.ndarray     # (ns,) s of the axial strips' centres
+    centre_d: np.ndarray     # (nd,) complex i d of the u-strips' centres
+    ext_init: np.ndarray     # (2, nd) initial max/min axial extents (empty strips unused)
+    gaps: np.ndarray         # (2, 1)
 
     @staticmethod
     def build(half: float, rad: float, cell: float, gap: float) -> _Bins:
         off_s = half + cell
         ns = int(2.0 * off_s / cell) + 1
-        nd = int(2.0 * (rad + cell) / cell) + 1
-        off_d = rad + cell + ns * cell
-        centres = np.concatenate(((np.arange(ns) + 0.5) * cell - off_s,
-                                  (np.arange(nd) + 0.5) * cell - (rad + cell)))
-        is_roll = np.arange(ns + nd) < ns
-        ext_init = np.array([np.where(is_roll, -rad, -half), np.where(is_roll, rad, half)])
-        return _Bins(ns, nd, off_s, off_d, np.where(is_roll, 1j, 1.0 + 0j),
-                     np.where(is_roll, centres + 0j, 1j * centres), is_roll, ext_init,
-                     np.array([[gap], [-gap]]), np.full((2, ns + nd), 0.5))
+        off_d = rad + cell
+        nd = int(2.0 * off_d / cell) + 1
+        centre_s = (np.arange(ns) + 0.5) * cell - off_s
+        centre_d = 1j * ((np.arange(nd) + 0.5) * cell - off_d)
+        ext_init = np.array([np.full(nd, -half), np.full(nd, half)])
+        return _Bins(ns, nd, off_s, off_d, centre_s, centre_d, ext_init,
+                     np.array([[gap], [-gap]]))
 
 
 def _contact(a3: list[float], hor: float, fx: float, fy: float, fz: float, lx: float,

@@ -59,10 +59,10 @@ class TeacherParams:
     lower_speed: float = 0.04           # m/s, lowering the pin onto the dough
     contact_force: float = 2.0          # N: the pin touches (ends the reach)
     roll_speed: float = 0.04            # m/s, average along the roll (slower flattens more)
-    roll_overshoot: float = 0.01        # m beyond the far end of the 2nd principal direction
-    start_inset: float = 0.01           # m inside the near end where the pin is put down
-    force_base: float = 38.0            # N, force amplitude on a tiny dough
-    force_per_area: float = 300.0       # N/m^2: + this x area (0.045 m^2 -> +13.5 N)
+    roll_overshoot: float = 0.03        # m beyond the far end of the 2nd principal direction
+    start_inset: float = 0.03           # m inside the near end where the pin is put down
+    force_base: float = 30.0            # N, force amplitude on a tiny dough
+    force_per_area: float = 900.0       # N/m^2: + this x area (0.045 m^2 -> +40.5 N)
     lift_height: float = 0.06           # m, lifting the pin off the dough
     lift_duration: float = 0.5          # s
     back_duration: float = 1.4          # s, from lifted to home

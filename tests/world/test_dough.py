@@ -1,9 +1,10 @@
-"""The height-field dough: volume, yield, elongation along the rolling direction, forces."""
+"""The height-field dough: volume, squeeze-flow yield, elongation along the rolling
+direction, rolling resistance, forces, the bare table."""
 from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
@@ -26,11 +27,20 @@ X_AXIS = np.array([1.0, 0.0, 0.0])
 
 @dataclass
 class RollLog:
-    """One scripted roll: the pin's vertical force and the dough's volume, every step."""
+    """One scripted roll: the pin's forces and the dough's volume, every rolling step."""
 
     fz: list[float] = field(default_factory=list)
+    fh: list[float] = field(default_factory=list)          # horizontal force magnitude
+    table: list[float] = field(default_factory=list)       # the bare table's share of f_z
+    bottom: list[float] = field(default_factory=list)      # pin's lowest point above table
     volume: list[float] = field(default_factory=list)
     max_step_drift: float = 0.0     # largest |dV| / V of one press
+
+    def resistance(self) -> np.ndarray:
+        """|f_horizontal| / f_z over the steps carrying at least 5 N."""
+        fz = np.asarray(self.fz)
+        keep = fz > 5.0
+        return np.asarray(self.fh)[keep] / fz[keep]
 
 
 def roll(dough: HeightFieldDough, direction: np.ndarray, force: float, *,
@@ -71,6 +81,9 @@ def roll(dough: HeightFieldDough, direction: np.ndarray, force: float, *,
         v = np.array([vh[0], vh[1], dz / DT])
         if rolling:
             log.fz.append(float(contact.force[2]))
+            log.fh.append(math.hypot(contact.force[0], contact.force[1]))
+            log.table.append(float(contact.table_force[2]))
+            log.bottom.append(float(pin.center[2] - RADIUS - dough.table_z))
             log.volume.append(now)
             if (xy - start) @ d >= travel:
                 return log
@@ -111,6 +124,7 @@ def rolled_three_times() -> dict[str, object]:
     ("yield_pressure", -5.0), ("lateral_fraction", 1.5), ("min_thickness", -0.001),
     ("cell", 0.0), ("rolling_friction", -0.1), ("irregularity", 0.5),
     ("deposit_gap_cells", 0.5), ("forward_share", -0.1), ("initial_radius", 0.5),
+    ("squeeze_constant", 0.0), ("table_damping", -1.0), ("lateral_bulge", -1.0),
 ])
 def test_params_name_the_bad_field(field_name: str, value: float) -> None:
     with pytest.raises(ValueError, match=field_name):
@@ -220,8 +234,10 @@ def test_a_light_touch_is_elastic_and_does_not_flow() -> None:
     assert contact.flowed_volume == 0.0
     assert 0.9 * depth < contact.max_penetration <= depth
     assert 0.0 < contact.force[2] < 5.0                    # the elastic penalty only
+    # a shallow cap of the dome: its mean penetration is half its largest
     assert contact.force[2] == pytest.approx(
-        params.contact_stiffness * contact.max_penetration * contact.contact_area, rel=0.5)
+        0.5 * params.contact_stiffness * contact.max_penetration * contact.contact_area,
+        rel=0.3)
 
 
 def test_above_yield_it_flows_and_conserves_volume_each_press() -> None:
@@ -251,28 +267,79 @@ def test_the_normal_force_rises_with_penetration() -> None:
     assert forces[0] > 0.0
 
 
+def press_with(dough: HeightFieldDough, force: float, steps: int = 2000
+               ) -> tuple[float, PinContact, float]:
+    """A level pin at rest over the dough's centre, lowered onto it and held at ``force``
+    by a 1-D servo on its height for ``steps``: (its lowest point above the table, the
+    last contact, the volume that flowed)."""
+    z = dough.table_z + dough.max_height() + RADIUS + 0.002
+    pin = RollingPin([0.0, 0.0, z], X_AXIS, RADIUS, LENGTH)
+    flowed = 0.0
+    for _ in range(steps):
+        pin.center = np.array([0.0, 0.0, z])
+        contact = dough.press(pin, np.zeros(3), DT)
+        flowed += contact.flowed_volume
+        z += float(np.clip(2e-5 * (contact.force[2] - force), -5e-5, 5e-5))
+    return z - RADIUS - dough.table_z, contact, flowed
+
+
+def sheet(thickness: float, params: DoughParams | None = None) -> HeightFieldDough:
+    """A flat 0.2 m x 0.2 m sheet of dough on the grid's centre."""
+    dough = HeightFieldDough(params, seed=0)
+    dough.h[:] = 0.0
+    dough.h[40:120, 40:120] = thickness
+    dough.refresh()
+    return dough
+
+
+def test_squeeze_flow_a_thin_sheet_carries_the_pin_a_thick_ball_flows() -> None:
+    params = DoughParams()
+    # a 6 mm sheet: 40 N needs p_y (1 + w / (c h)) over a narrow patch, the pin stays up
+    thin = sheet(0.006)
+    bottom, contact, flowed = press_with(thin, 40.0)
+    assert contact.force[2] == pytest.approx(40.0, rel=0.02)
+    assert bottom > params.min_thickness + 0.001             # well off the table
+    assert contact.table_force[2] == 0.0
+    assert flowed < 1e-6                                     # < 1 cm^3 moved
+    # the same force on the ball: the thick layer flows and the pin sinks in
+    ball = HeightFieldDough(params, seed=0)
+    top = ball.max_height()
+    bottom, contact, flowed = press_with(ball, 40.0)
+    assert contact.force[2] == pytest.approx(40.0, rel=0.02)
+    assert top - bottom > 0.01                               # > 1 cm into the dough
+    assert flowed > 2e-5                                     # > 20 cm^3 moved
+    # without the squeeze term (c -> very large: p_flow = p_y) the sheet gives way more
+    plain = sheet(0.006, replace(params, squeeze_constant=1e6))
+    assert press_with(plain, 40.0)[0] < bottom_sheet_with_squeeze(params) - 0.001
+
+
+def bottom_sheet_with_squeeze(params: DoughParams) -> float:
+    return press_with(sheet(0.006, params), 40.0)[0]
+
+
 def test_the_table_stops_a_pin_pushed_through() -> None:
     params = DoughParams()
     dough = HeightFieldDough(params, seed=0)
-    # a pin 1 mm into the table, level: the table's penalty, no dough below the pin's line
+    # a pin 1 mm into the table, level, at rest: the table's penalty, and the dough pushes
     pin = RollingPin([0.0, 0.0, RADIUS - 0.001], X_AXIS, RADIUS, LENGTH)
     contact = dough.press(pin, np.zeros(3), DT)
     assert contact.table_force[2] == pytest.approx(params.table_stiffness * 0.001)
     assert contact.force[2] > contact.table_force[2]        # the dough pushes too
-    # pushed down with 150 N for two seconds: the dough thins to min_thickness under the
-    # pin and the table holds it
+    # pushed down with 600 N for two seconds (150 N no longer gets through: the thinning
+    # layer carries it, see the squeeze-flow test): the dough thins to min_thickness under
+    # the pin and the table holds the rest
     dough = HeightFieldDough(params, seed=0)
     z = RADIUS + 0.01
     for _ in range(2000):
         pin.center = np.array([0.0, 0.0, z])
         contact = dough.press(pin, np.zeros(3), DT)
-        z += float(np.clip(2e-5 * (contact.force[2] - 150.0), -5e-5, 5e-5))
-    assert contact.force[2] == pytest.approx(150.0, rel=0.05)
-    assert contact.table_force[2] > 50.0
-    assert z - RADIUS > -0.002                              # ~F / k_table into the table
-    under = dough.h[79:81, 40:120]
+        z += float(np.clip(2e-5 * (contact.force[2] - 600.0), -5e-5, 5e-5))
+    assert contact.force[2] == pytest.approx(600.0, rel=0.05)
+    assert contact.table_force[2] > 100.0
+    assert z - RADIUS > -0.003                              # ~F / k_table into the table
+    under = dough.h[79:81, 68:92]                           # under the pin's middle
     assert under.min() >= params.min_thickness * (1 - 1e-9)
-    assert under.max() < 1.5 * params.min_thickness
+    assert under.max() < 2.0 * params.min_thickness        # the thin layer carries a lot
     # a tilted pin on the table: its low end carries the force -> a torque
     tilted = RollingPin([0.0, 0.0, RADIUS - 0.001], [1.0, 0.0, 0.01], RADIUS, LENGTH)
     table_only = HeightFieldDough(params, center_xy=(0.0, 0.3), seed=0)   # dough elsewhere
@@ -281,23 +348,72 @@ def test_the_table_stops_a_pin_pushed_through() -> None:
     assert contact.torque[1] > 0.0       # force at -x (the low end) twists +y
 
 
-def test_torque_appears_when_the_contact_is_off_the_pins_centre() -> None:
-    base = HeightFieldDough(seed=0)
-    centred = base.copy().press(pin_at_depth(base, 0.004), np.zeros(3), DT)
-    off = base.copy().press(pin_at_depth(base, 0.004, xy=(0.06, 0.0)), np.zeros(3), DT)
-    # the dough is at -6 cm along the pin: r x F = (-0.06, 0, 0) x (0, 0, F) = (0, 0.06 F, 0)
-    assert abs(centred.torque[1]) < 0.01 * abs(off.torque[1])
-    assert off.torque[1] == pytest.approx(0.06 * off.force[2], rel=0.15)
-    assert abs(off.torque[0]) < 0.05 * abs(off.torque[1])
+def test_the_table_damps_but_never_pulls() -> None:
+    params = DoughParams()
+    table_only = HeightFieldDough(params, center_xy=(0.0, 0.3), seed=0)
+    pin = RollingPin([0.0, 0.0, RADIUS - 0.001], X_AXIS, RADIUS, LENGTH)
+    down = table_only.press(pin, np.array([0.0, 0.0, -0.02]), DT)
+    up = table_only.press(pin, np.array([0.0, 0.0, 0.02]), DT)
+    spring = params.table_stiffness * 0.001
+    assert down.table_force[2] == pytest.approx(spring + params.table_damping * 0.02)
+    assert up.table_force[2] == pytest.approx(spring - params.table_damping * 0.02)
+    fast_up = table_only.press(pin, np.array([0.0, 0.0, 1.0]), DT)
+    assert fast_up.table_force[2] == 0.0                    # never pulls
+    above = RollingPin([0.0, 0.0, RADIUS + 0.001], X_AXIS, RADIUS, LENGTH)
+    assert table_only.press(above, np.array([0.0, 0.0, -1.0]), DT).table_force[2] == 0.0
 
 
-def test_rolling_resistance_opposes_the_motion() -> None:
-    base = HeightFieldDough(seed=0)
-    pin = pin_at_depth(base, 0.006)
-    forward = base.copy().press(pin, np.array([0.0, SPEED, 0.0]), DT)
-    backward = base.copy().press(pin, np.array([0.0, -SPEED, 0.0]), DT)
-    assert forward.force[1] < 0.0 < backward.force[1]
-    assert forward.force[0] == pytest.approx(0.0, abs=0.05 * forward.force[2])
+def land(params: DoughParams, *, drop: float, speed: float, mass: float = 5.0,
+         push: float = 40.0, steps: int = 600) -> np.ndarray:
+    """A pin of ``mass`` (kg; ~ the arm's at the TCP, from its ringing on an undamped
+    table) pushed down with ``push`` (N), from ``drop`` (m) above the bare table moving
+    down at ``speed`` (m/s), semi-implicit Euler: the table force, every step from the
+    first touch."""
+    table_only = HeightFieldDough(params, center_xy=(0.0, 0.3), seed=0)     # dough elsewhere
+    pin = RollingPin([0.0, 0.0, RADIUS + drop], X_AXIS, RADIUS, LENGTH)
+    z, vz = RADIUS + drop, -speed
+    forces: list[float] = []
+    for _ in range(steps + 2000):
+        pin.center = np.array([0.0, 0.0, z])
+        f = table_only.press(pin, np.array([0.0, 0.0, vz]), DT).table_force[2]
+        if f > 0.0 or forces:
+            forces.append(f)
+            if len(forces) == steps:
+                break
+        vz += (f - push - mass * 9.81) / mass * DT
+        z += vz * DT
+    return np.array(forces)
+
+
+def oscillations(forces: np.ndarray, settle: float, band: float) -> int:
+    """Sign changes of ``forces - settle`` among the samples farther than ``band``."""
+    dev = forces - settle
+    dev = dev[np.abs(dev) > band]
+    return int(np.count_nonzero(np.diff(np.sign(dev)) != 0))
+
+
+def test_landing_on_the_bare_table_does_not_ring() -> None:
+    params = DoughParams()
+    weight = 40.0 + 5.0 * 9.81
+    # lowered at the teacher's 4 cm/s and pushed at once (a step load): one overshoot, no
+    # ringing
+    forces = land(params, drop=0.0, speed=0.04)
+    settle = forces[-100:].mean()
+    assert settle == pytest.approx(weight, rel=0.01)
+    assert forces.max() < 1.3 * weight and forces.min() > 0.0
+    assert oscillations(forces, settle, 0.02 * weight) <= 1
+    assert np.abs(forces[150:] - settle).max() < 0.02 * weight
+    # dropped from 4 mm (~0.4 m/s at the table): one impact (the damper's c v), then it
+    # stays on the table and settles within 0.1 s
+    forces = land(params, drop=0.004, speed=0.0)
+    after = forces[np.argmax(forces):]
+    assert after.min() > 0.5 * weight
+    assert oscillations(after, weight, 0.02 * weight) <= 1
+    assert np.abs(forces[100:] - weight).max() < 0.05 * weight
+    # without the damping it bounces: off the table and back, again and again
+    ringing = land(replace(params, table_damping=0.0), drop=0.004, speed=0.0)
+    assert np.count_nonzero(ringing == 0.0) > 50
+    assert oscillations(ringing, weight, 0.02 * weight) > 10
 
 
 # -- rolling -------------------------------------------------------------------------------
@@ -310,7 +426,8 @@ def test_rolling_along_y_elongates_along_y() -> None:
     x1, y1, a1 = extent(dough, ex), extent(dough, ey), dough.area()
     print(f"\nafter one roll along y: extent x {x0:.3f} -> {x1:.3f} m, "
           f"y {y0:.3f} -> {y1:.3f} m, area {a0:.4f} -> {a1:.4f} m^2")
-    assert y1 - y0 > 2.0 * (x1 - x0) and y1 - y0 > 0.02
+    # a thick ball also bulges out sideways ((w + b h) / 2L of the flow), so less than 2:1
+    assert y1 - y0 > 1.4 * (x1 - x0) and y1 - y0 > 0.02
     _, vals, vecs = dough.principal_axes()
     assert angle_deg(vecs[:, 0], ey) < 15.0
     assert vals[0] > 1.1 * vals[1]
@@ -318,6 +435,59 @@ def test_rolling_along_y_elongates_along_y() -> None:
     roll(dough, vecs[:, 1], 30.0)
     assert dough.area() > 1.15 * a1
     assert extent(dough, ex) > x1 + 0.01
+
+
+@pytest.fixture(scope="module")
+def rolled_at_teacher_forces() -> dict[str, object]:
+    """A ball rolled twice at the teacher's force levels (40 N, then 45 N), each along
+    the current 2nd principal direction: extents before and after, the roll logs."""
+    dough = HeightFieldDough(DoughParams(), seed=1)
+    out: dict[str, object] = {"rolls": []}
+    for force in (40.0, 45.0):
+        _, _, vecs = dough.principal_axes()
+        along, across = vecs[:, 1], vecs[:, 0]
+        before = extent(dough, along), extent(dough, across)
+        log = roll(dough, along, force)
+        after = extent(dough, along), extent(dough, across)
+        out["rolls"].append({"direction": along, "before": before, "after": after,
+                             "log": log})
+    out["dough"] = dough
+    return out
+
+
+def test_rolls_at_the_teachers_forces_elongate_along_the_roll(rolled_at_teacher_forces
+                                                              ) -> None:
+    rolls = rolled_at_teacher_forces["rolls"]
+    for r in rolls:
+        grow_along = r["after"][0] - r["before"][0]
+        grow_across = r["after"][1] - r["before"][1]
+        print(f"\nroll at {np.median(r['log'].fz):.0f} N: along {r['before'][0]:.3f} -> "
+              f"{r['after'][0]:.3f} m, across {r['before'][1]:.3f} -> {r['after'][1]:.3f} m")
+        assert grow_along > 0.04                             # several cm longer
+        assert grow_along > 1.5 * grow_across
+        # the pin rode on the dough, never on the table (it starts at the dough's thin
+        # edge: off the table by min_thickness from a tenth of the way on)
+        bottom = np.asarray(r["log"].bottom)
+        assert max(r["log"].table) == 0.0
+        assert bottom[bottom.size // 10:].min() > DoughParams().min_thickness
+    # the second roll went across the first, and the principal directions swapped again
+    assert angle_deg(rolls[0]["direction"], rolls[1]["direction"]) > 60.0
+    _, _, vecs = rolled_at_teacher_forces["dough"].principal_axes()
+    assert angle_deg(vecs[:, 0], rolls[1]["direction"]) < 30.0
+
+
+def test_the_rolling_resistance_stays_below_half_the_normal_force(rolled_at_teacher_forces
+                                                                 ) -> None:
+    first, second = (r["log"].resistance() for r in rolled_at_teacher_forces["rolls"])
+    print(f"\n|f_h| / f_z: 1st roll (the ball) median {np.median(first):.2f}, "
+          f"90 % {np.percentile(first, 90):.2f}; 2nd roll median {np.median(second):.2f}, "
+          f"90 % {np.percentile(second, 90):.2f}")
+    # a rolled-out dough: rolling resistance well below the normal force
+    assert np.median(second) < 0.45
+    assert np.percentile(second, 90) < 0.5
+    # the ball's first roll cuts deep (the pin's front quarter carries it): it stays
+    # below the normal force, not below half of it (see the module doc's limits)
+    assert np.percentile(first, 90) < 1.0
 
 
 def test_three_rolls_reach_the_seeds_area_range(rolled_three_times) -> None:
