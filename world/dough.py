@@ -296,8 +296,9 @@ class HeightFieldDough:
         self.h[:] = initial_dome(self.x, self.y, self.center_xy, p, seed)
         self._init_views()
         self._stencils: dict[tuple[int, float, float], _Stencil] = {}
+        self._last_stencil: tuple[tuple[float, ...] | None, _Stencil | None] = (None, None)
+        self._last_bins: tuple[float, float, float, _Bins | None] = (-1.0, -1.0, -1.0, None)
         self._plugs: _Plugs | None = None
-        self._bins_cache: dict[tuple[float, float], _Bins] = {}
         self.refresh()
 
     def _init_views(self) -> None:
@@ -394,7 +395,6 @@ class HeightFieldDough:
         other.h = other._padded[pad:pad + n, pad:pad + n]
         other._flat = other._padded.reshape(-1)
         other._row_max = self._row_max.copy()
-        other._bins_cache = {}
         other._stencils = self._stencils           # immutable entries: shared
         if self._plugs is not None:
             other._plugs = _Plugs(tuple(replace(plug, owed=list(plug.owed), need=list(plug.need))
@@ -631,6 +631,9 @@ class HeightFieldDough:
 
     def _stencil(self, ax: float, ay: float, half: float, rad: float) -> _Stencil:
         """The footprint stencil for this axis direction and pin size (cached)."""
+        query = (ax, ay, half, rad)
+        if self._last_stencil[0] == query:                   # the pin did not turn
+            return self._last_stencil[1]
         angle = math.atan2(ay, ax) % math.pi                  # the footprint has a 2-fold axis
         half = math.ceil(half / _HALF_STEP) * _HALF_STEP     # a tilting pin: one stencil
         key = (round(angle / _STENCIL_STEP), half, rad)
@@ -640,6 +643,7 @@ class HeightFieldDough:
                 self._stencils.clear()
             stencil = _Stencil.build(key[0] * _STENCIL_STEP, half, rad, self.cell, self._side)
             self._stencils[key] = stencil
+        self._last_stencil = (query, stencil)
         return stencil
 
     def _table_line(self, cz: float, slope: float, half: float, rad: float, vz: float
@@ -918,31 +922,35 @@ class HeightFieldDough:
         and, in the same pass, take ``dh`` from the cells ``g``. ``box``: rows and columns
         (j0, j1, i0, i1) known to hold the receiving cells (else they are computed)."""
         lo, hi = self._pad, self._pad + self.x.size - 1 - 1e-9        # interior
-        fx = np.maximum(pts.real, lo)
-        np.minimum(fx, hi, out=fx)
-        fy = np.maximum(pts.imag, lo)
-        np.minimum(fy, hi, out=fy)
+        if box is None or box[0] <= lo or box[2] <= lo or box[1] >= hi or box[3] >= hi:
+            fx = np.maximum(pts.real, lo)               # keep every deposit on the grid
+            np.minimum(fx, hi, out=fx)
+            fy = np.maximum(pts.imag, lo)
+            np.minimum(fy, hi, out=fy)
+        else:                                           # well inside: nothing to clamp
+            fx = pts.real.copy()
+            fy = pts.imag.copy()
         ix = fx.astype(np.intp)
         iy = fy.astype(np.intp)
         fx -= ix                                    # fractions within the cell
         fy -= iy
         n = vol.size
-        wts = np.empty(4 * n + (0 if g is None else g.size))   # corners (0,0), (1,0), (0,1), (1,1)
-        w0, w1, w2, w3 = wts[:n], wts[n:2 * n], wts[2 * n:3 * n], wts[3 * n:4 * n]
-        np.multiply(vol, fy, out=w2)                # the upper row's share
-        np.subtract(vol, w2, out=w0)
-        np.multiply(w0, fx, out=w1)
-        w0 -= w1
-        np.multiply(w2, fx, out=w3)
-        w2 -= w3
+        m = 4 * n + (0 if g is None else g.size)
+        wts = np.empty(m)                           # corners (0,0), (1,0), (0,1), (1,1)
+        corner = wts[:4 * n].reshape(4, n)
+        np.multiply(vol, fy, out=corner[2])         # the upper row's share
+        np.subtract(vol, corner[2], out=corner[0])
+        np.multiply(corner[:3:2], fx, out=corner[1::2])
+        corner[:3:2] -= corner[1::2]
         if box is None:
             box = (int(np.minimum.reduce(iy)), int(np.maximum.reduce(iy)) + 2,
                    int(np.minimum.reduce(ix)), int(np.maximum.reduce(ix)) + 2)
         iy *= self._side
         iy += ix                                    # flat index of the lower-left corner
-        idx = (iy + self._corner_offsets).ravel()
+        idx = np.empty(m, dtype=np.intp)
+        np.add(iy, self._corner_offsets, out=idx[:4 * n].reshape(4, n))
         if g is not None:
-            idx = np.concatenate((idx, g))
+            idx[4 * n:] = g
             np.negative(dh, out=wts[4 * n:])
         np.add.at(self._flat, idx, wts)
         self._raised(box)
@@ -962,13 +970,15 @@ class HeightFieldDough:
     def _bins(self, half: float, rad: float) -> _Bins:
         """The bin layout for a pin of this half-length (or a little more) and radius
         (cached)."""
-        half = math.ceil(half / _HALF_STEP) * _HALF_STEP
-        key = (half, rad)
-        bins = self._bins_cache.get(key)
-        if bins is None:
-            bins = _Bins.build(half, rad, self.cell,
-                               self.params.deposit_gap_cells * self.cell)
-            self._bins_cache = {key: bins}
+        last = self._last_bins
+        if last[0] == half and last[1] == rad:              # the pin did not tilt
+            return last[3]
+        rounded = math.ceil(half / _HALF_STEP) * _HALF_STEP
+        if last[2] == rounded and last[1] == rad:
+            bins = last[3]
+        else:
+            bins = _Bins.build(rounded, rad, self.cell, self.params.deposit_gap_cells * self.cell)
+        self._last_bins = (half, rad, rounded, bins)
         return bins
 
 

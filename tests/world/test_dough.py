@@ -296,25 +296,21 @@ def test_squeeze_flow_a_thin_sheet_carries_the_pin_a_thick_ball_flows() -> None:
     params = DoughParams()
     # a 6 mm sheet: 40 N needs p_y (1 + w / (c h)) over a narrow patch, the pin stays up
     thin = sheet(0.006)
-    bottom, contact, flowed = press_with(thin, 40.0)
+    on_sheet, contact, flowed = press_with(thin, 40.0)
     assert contact.force[2] == pytest.approx(40.0, rel=0.02)
-    assert bottom > params.min_thickness + 0.001             # well off the table
+    assert on_sheet > params.min_thickness + 0.001           # well off the table
     assert contact.table_force[2] == 0.0
     assert flowed < 1e-6                                     # < 1 cm^3 moved
     # the same force on the ball: the thick layer flows and the pin sinks in
     ball = HeightFieldDough(params, seed=0)
     top = ball.max_height()
-    bottom, contact, flowed = press_with(ball, 40.0)
+    on_ball, contact, flowed = press_with(ball, 40.0)
     assert contact.force[2] == pytest.approx(40.0, rel=0.02)
-    assert top - bottom > 0.01                               # > 1 cm into the dough
+    assert top - on_ball > 0.01                              # > 1 cm into the dough
     assert flowed > 2e-5                                     # > 20 cm^3 moved
     # without the squeeze term (c -> very large: p_flow = p_y) the sheet gives way more
     plain = sheet(0.006, replace(params, squeeze_constant=1e6))
-    assert press_with(plain, 40.0)[0] < bottom_sheet_with_squeeze(params) - 0.001
-
-
-def bottom_sheet_with_squeeze(params: DoughParams) -> float:
-    return press_with(sheet(0.006, params), 40.0)[0]
+    assert press_with(plain, 40.0)[0] < on_sheet - 0.001
 
 
 def test_the_table_stops_a_pin_pushed_through() -> None:
