@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from world.interface import ArmState, Command, Observation
+from world.interface import ArmState, Command, Observation, rotation_error
 
 N_JOINTS = 7
 # Published LWR 4 values (DESIGN.md): DH lengths (m), joint and torque limits.
@@ -91,30 +91,6 @@ def translation(x: float, y: float, z: float) -> np.ndarray:
     t = np.eye(4)
     t[:3, 3] = (x, y, z)
     return t
-
-
-def rotation_error(r_desired: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Axis-angle vector (world frame) of R_d R^T: the rotation taking R to R_d.
-
-    Log map of SO(3): theta = acos((tr R_e - 1)/2), axis from the skew part
-    (Murray, Li, Sastry 1994, eq. 2.17); near theta = pi the axis comes from
-    (R_e + R_e^T)/2 - cos(theta) I = (1 - cos theta) a a^T instead.
-    """
-    re = r_desired @ r.T
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = re.tolist()   # floats: fast
-    c = min(1.0, max(-1.0, 0.5 * (a00 + a11 + a22 - 1.0)))
-    theta = math.acos(c)
-    if c > -0.9:
-        s = math.sin(theta)
-        k = 0.5 if s < 1e-9 else 0.5 * theta / s
-        return np.array((k * (a21 - a12), k * (a02 - a20), k * (a10 - a01)))
-    w = np.array((a21 - a12, a02 - a20, a10 - a01))
-    aat = (0.5 * (re + re.T) - c * np.eye(3)) / (1.0 - c)
-    i = int(np.argmax(np.diag(aat)))
-    axis = aat[:, i] / math.sqrt(aat[i, i])
-    if float(axis @ w) < 0.0:
-        axis = -axis
-    return theta * axis
 
 
 # -- tools ---------------------------------------------------------------------------

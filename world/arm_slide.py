@@ -18,7 +18,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from world.arm import ArmParams, LwrArm, handle_grip, rotation_error
+from world.arm import ArmParams, LwrArm, handle_grip
+from world.interface import rotation_error
 from world.interface import Command, Observation
 from world.slide import NO_NOISE, SensorNoise, SlideParams, SlideWorld
 

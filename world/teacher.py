@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world.arm import rotation_error
+from world.interface import rotation_error
 from world.dough_table import DoughTableWorld, pin_pose
 from world.interface import Command
 from world.perception import DoughPercept
