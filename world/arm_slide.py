@@ -116,8 +116,7 @@ class ArmSlideWorld:
 
     def _grip_wrench(self) -> np.ndarray:
         """The grip's wrench on the tool (world, [f; tau about the TCP])."""
-        truth = self.slide.truth()
-        q, v = truth["q"], truth["v"]
+        q, v = self.slide.q, self.slide.v
         pose = self.arm.tool_pose()
         twist = self.arm.tool_twist()
         g = self.grip

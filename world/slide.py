@@ -333,6 +333,16 @@ class SlideWorld:
         return self._dt
 
     @property
+    def q(self) -> float:
+        """True stroke after the last step (m)."""
+        return self._q
+
+    @property
+    def v(self) -> float:
+        """True slide velocity after the last step (m/s)."""
+        return self._v
+
+    @property
     def dart_world(self) -> Any:
         """The DART world (to add a robot to: ``world.arm_slide``)."""
         return self._world
