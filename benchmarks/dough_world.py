@@ -42,7 +42,7 @@ def impedance_rolling(seconds: float, seed: int) -> dict[str, float]:
     ctrl.set_target(pin_pose(np.array([x, y - 0.04, top + 0.05]), axis))
     ticks = int(seconds / world.dt)
     press_ticks = ticks // 4
-    dough, arm = world.dough, world.arm
+    dough = world.dough
     press_time = 0.0
     original_press = dough.press
 
@@ -70,7 +70,6 @@ def impedance_rolling(seconds: float, seed: int) -> dict[str, float]:
         t_state += t1 - t0
         t_ctrl += t2 - t1
     wall = time.perf_counter() - wall0
-    del arm
     return {"sim": ticks * world.dt, "wall": wall, "ticks": ticks, "press": press_time,
             "state": t_state, "ctrl": t_ctrl, "step": wall - press_time - t_state - t_ctrl}
 

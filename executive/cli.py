@@ -280,12 +280,16 @@ def _demo_record(args: argparse.Namespace) -> int:
 
     from world.teacher import TeacherParams
 
-    changes = {k: v for k, v in (("target_area", args.target_area), ("max_rolls", args.max_rolls)) if v is not None}
-    try:
-        teacher = replace(TeacherParams(), **changes)
-    except ValueError as exc:
-        print(f"knowexec: error: --{str(exc).split('.')[1].split()[0].replace('_', '-')}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+    flags = {"target_area": args.target_area, "max_rolls": args.max_rolls}
+    for field_name, value in flags.items():
+        if value is None:
+            continue
+        try:
+            replace(TeacherParams(), **{field_name: value})
+        except ValueError as exc:
+            print(f"knowexec: error: --{field_name.replace('_', '-')} {value}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+    teacher = replace(TeacherParams(), **{k: v for k, v in flags.items() if v is not None})
     try:
         results = record_demonstrations(args.task, args.n, out, dough=dough, seed=args.seed, teacher=teacher,
                                         plots=not args.no_plots, overwrite=args.overwrite, say=say)

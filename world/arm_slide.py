@@ -20,7 +20,7 @@ import numpy as np
 
 from world.arm import ArmParams, LwrArm, handle_grip
 from world.interface import rotation_error
-from world.interface import Command, Observation
+from world.interface import Command, Observation, ObjectState
 from world.slide import NO_NOISE, SensorNoise, SlideParams, SlideWorld
 
 
@@ -95,7 +95,8 @@ class ArmSlideWorld:
         self._fifo_i = 0
         self._rng = np.random.default_rng(seed + 7919)
         self._wrench = np.zeros(6)
-        self._tau = np.zeros(self.arm.n_dofs)
+        self._slide_pose = params.pose_matrix()
+        self._slide_pose.flags.writeable = False
 
     # -- protocol ---------------------------------------------------------------------------
     @property
@@ -135,7 +136,7 @@ class ArmSlideWorld:
             tau, self._fifo[i] = self._fifo[i], tau
             self._fifo_i = (i + 1) % self._delay
         wrench = self._grip_wrench()
-        self._tau = self.arm.apply_torques(tau)
+        self.arm.apply_torques(tau)
         self.arm.apply_tool_wrench(wrench)
         self.slide.step(Command(force=-wrench[:3]))   # the handle gets the opposite force; steps DART
         self._wrench = wrench
@@ -146,7 +147,9 @@ class ArmSlideWorld:
         p = s.tool_pose[:3, 3] + n.position_std * self._rng.standard_normal(3)
         v = s.tool_twist[:3] + n.velocity_std * self._rng.standard_normal(3)
         return Observation(t=self.t, position=p, velocity=v, force=-s.wrench[:3],
-                           objects=self.slide.observe().objects, arm=s)
+                           objects={self.params.name: ObjectState(
+                               pose=self._slide_pose, joint_position=self.slide.q,
+                               joint_velocity=self.slide.v)}, arm=s)
 
     def truth(self) -> dict[str, float]:
         out = self.slide.truth()

@@ -90,7 +90,6 @@ class DoughTableWorld:
         self.arm = LwrArm(self._world, arm_params)
         q_home = self.arm.solve_ik(home_pose(params.home), np.asarray(arm_params.q_home))
         self.arm.reset(q_home)
-        self.q_home = q_home
         shape = arm_params.tool.shape
         radius, length = (shape.size[0], shape.size[1]) if shape is not None else (0.025, 0.30)
         self._pin = RollingPin(center=np.zeros(3), axis=np.array([0.0, 1.0, 0.0]),
@@ -106,9 +105,9 @@ class DoughTableWorld:
         self._hand = np.zeros(6)
         self._contact = PinContact()
         self._tool_wrench = np.zeros(6)
-        self._tau = np.zeros(self.arm.n_dofs)
         self._images = 0
         self.percept: DoughPercept | None = None
+        self._read_tool()
 
     # -- protocol ---------------------------------------------------------------------------
     @property
@@ -132,6 +131,19 @@ class DoughTableWorld:
         """What the dough and table did to the pin in the last step."""
         return self._contact
 
+    def _read_tool(self) -> None:
+        self._pose = self.arm.tool_pose()
+        self._twist = self.arm.tool_twist()
+
+    def tool_pose(self) -> np.ndarray:
+        """The TCP pose (4x4, world) after the last step: read once per step, shared by the
+        dough coupling and whoever else needs it this tick (the teacher's hand)."""
+        return self._pose
+
+    def tool_twist(self) -> np.ndarray:
+        """The TCP twist [v; omega] after the last step (see :meth:`tool_pose`)."""
+        return self._twist
+
     def set_hand_wrench(self, wrench: np.ndarray | None) -> None:
         """A human hand's wrench on the wrist (world frame [f; tau]), held until changed."""
         self._hand = np.zeros(6) if wrench is None else np.asarray(wrench, dtype=float).reshape(6)
@@ -143,18 +155,19 @@ class DoughTableWorld:
                              "is required (run the primitive through the Cartesian impedance "
                              "controller)")
         arm = self.arm
-        pose = arm.tool_pose()
+        pose = self._pose
         pin = self._pin
         pin.center = pose[:3, 3]
         pin.axis = pose[:3, 1] / np.linalg.norm(pose[:3, 1])   # the pin lies along tool y
-        contact = self.dough.press(pin, arm.tool_twist()[:3], self._dt)
+        contact = self.dough.press(pin, self._twist[:3], self._dt)
         wrench = np.concatenate([contact.force, contact.torque])   # about the pin centre = TCP
-        self._tau = arm.apply_torques(cmd.joint_torques)
+        arm.apply_torques(cmd.joint_torques)
         if wrench.any():
             arm.apply_tool_wrench(wrench)
         if self._hand.any():
             arm.apply_flange_wrench(self._hand)
         self._world.step()
+        self._read_tool()
         self._contact = contact
         self._tool_wrench = wrench
         self._n += 1
@@ -170,7 +183,7 @@ class DoughTableWorld:
 
     def truth(self) -> dict[str, float]:
         """True state of the last step: TCP, the dough's force on the pin, the dough."""
-        p = self.arm.tool_pose()[:3, 3]
+        p = self._pose[:3, 3]
         c = self._contact
         out = {"t": self.t}
         out.update({f"tcp_{a}": float(v) for a, v in zip("xyz", p)})
@@ -195,8 +208,3 @@ class DoughTableWorld:
         self.percept = detect_dough(image, self.homography, self.params.table_z,
                                     roi_xy=self.params.table_xy)
         return self.percept
-
-    def dough_truth(self) -> dict[str, float]:
-        """The dough's true volume, area and height (from the height field, not the camera)."""
-        return {"volume": self.dough.volume(), "area": self.dough.area(),
-                "max_height": self.dough.max_height()}

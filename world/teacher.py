@@ -140,8 +140,8 @@ class Teacher:
                      pressing: bool) -> np.ndarray:
         """Spring-damper from the wrist toward ``target`` (a TCP pose), plus a downward push."""
         p = self.params
-        pose = world.arm.tool_pose()
-        twist = world.arm.tool_twist()
+        pose = world.tool_pose()
+        twist = world.tool_twist()
         stiffness = np.full(3, p.hand_stiffness)
         damping = np.full(3, p.hand_damping)
         if pressing:                     # the teacher presses with force, not position
@@ -189,7 +189,7 @@ class Teacher:
             # reach: home -> above the start, then down until the pin touches
             t_reach0 = world.t
             top = world.params.table_z + world.dough.max_height()
-            pose0 = world.arm.tool_pose()
+            pose0 = world.tool_pose()
             hover = pin_pose(np.array([start[0], start[1], top + world.pin_radius + p.hover_height]), axis1)
             t_move = p.reach_duration * speed()
             self._run(world, _blend(pose0, hover, t_move), lambda e: e >= t_move, recorder, t_move + 1)
@@ -199,7 +199,7 @@ class Teacher:
             t_roll0 = world.t
             labels.append(TeacherLabel(t_reach0, t_roll0, "reach", roll))
             # roll: across along the 2nd principal direction, pressing with the pattern
-            z_contact = world.arm.tool_pose()[2, 3]
+            z_contact = world.tool_pose()[2, 3]
             length = float(np.linalg.norm(end[:2] - start[:2]))
             t_roll = max(0.5, length / (p.roll_speed * speed()))
             a = pin_pose(np.array([start[0], start[1], z_contact]), axis1)
@@ -209,7 +209,7 @@ class Teacher:
             t_back0 = world.t
             labels.append(TeacherLabel(t_roll0, t_back0, "roll", roll))
             # back: lift, then home, settle
-            pose1 = world.arm.tool_pose()
+            pose1 = world.tool_pose()
             lifted = pose1.copy()
             lifted[2, 3] += p.lift_height
             t_lift = p.lift_duration * speed()
@@ -249,7 +249,7 @@ class Teacher:
         start[:2] += noise * rng.standard_normal(2)
         end[:2] += noise * rng.standard_normal(2)
         axis1 = percept.axes[:, 0]
-        current = world.arm.tool_pose()[:3, 1][:2]
+        current = world.tool_pose()[:3, 1][:2]
         if float(axis1 @ current) < 0.0:            # the pin is symmetric: turn the short way
             axis1 = -axis1
         return start, end, axis1

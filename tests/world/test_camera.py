@@ -3,6 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from dough_shapes import (  # tests/world/dough_shapes.py (pytest puts this folder on the path)
+    TABLE_Z,
+    cap,
+)
 
 from world.camera import (
     DEFAULT_TABLE_XY,
@@ -18,19 +22,6 @@ from world.camera import (
     save_png,
     top_view_camera,
 )
-
-TABLE_Z = 0.72
-
-
-def cap(cx: float, cy: float, a: float, b: float, angle: float, height: float):
-    """Ellipsoidal cap h = H sqrt(1 - u^2 - v^2) over an ellipse (semi-axes a, b at angle)."""
-    c, s = np.cos(angle), np.sin(angle)
-
-    def heights(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        dx, dy = x - cx, y - cy
-        u, v = (c * dx + s * dy) / a, (-s * dx + c * dy) / b
-        return height * np.sqrt(np.clip(1.0 - u * u - v * v, 0.0, None))
-    return heights
 
 
 def puck(cx: float, cy: float, radius: float, height: float, edge: float = 0.003):
