@@ -23,13 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from executive.demos import record_demonstrations  # noqa: E402
-from primitives.cartesian_impedance import CartesianImpedance, ImpedanceGains  # noqa: E402
-from world.dough_table import DoughTableParams, DoughTableWorld, pin_pose  # noqa: E402
-from world.interface import Command  # noqa: E402
-from world.teacher import Teacher, TeacherParams  # noqa: E402
+from knowexec.executive.demos import record_demonstrations
+from knowexec.primitives.cartesian_impedance import CartesianImpedance, ImpedanceGains
+from knowexec.world.dough_table import DoughTableParams, DoughTableWorld, pin_pose
+from knowexec.world.interface import Command
+from knowexec.world.teacher import Teacher, TeacherParams
 
 
 def impedance_rolling(seconds: float, seed: int) -> dict[str, float]:

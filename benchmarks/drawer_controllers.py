@@ -22,11 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from executive.runner import RunOptions, run_task  # noqa: E402
-from knowledge.loader import load_spec_file  # noqa: E402
-from knowledge.spec import Condition, FrictionSpec  # noqa: E402
+from knowexec.executive.runner import RunOptions, run_task
+from knowexec.knowledge.loader import load_spec_file
+from knowexec.knowledge.spec import Condition, FrictionSpec
 
 SHIPPED = Path(__file__).resolve().parents[1] / "knowledge" / "shipped" / "drawer"
 LOADS = (0.0, 2.5, 5.0)
@@ -96,7 +94,7 @@ def main(argv=None) -> int:
                     result = run_task(task, objects, RunOptions(seed=seed))
                     runs.append(measure(result, goal=float(seg.attractor[0, 3]), threshold=seg.threshold))
                     if args.figures and seed == 0 and load == 0.0 and fname == "medium":
-                        from executive.report import plot_run
+                        from knowexec.executive.report import plot_run
                         plot_run(result.trace, args.figures / cname.replace(" ", "_"),
                                  title=f"drawer, {cname}, load 0 kg, medium friction")
                 errors = np.abs([m["final_error_mm"] for m in runs])

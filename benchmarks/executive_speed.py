@@ -17,13 +17,11 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from executive.binding import bind_segment  # noqa: E402
-from executive.runner import RunOptions, run_task  # noqa: E402
-from executive.worlds import build_world  # noqa: E402
-from knowledge.loader import load_spec_file  # noqa: E402
-from knowledge.spec import Condition  # noqa: E402
+from knowexec.executive.binding import bind_segment
+from knowexec.executive.runner import RunOptions, run_task
+from knowexec.executive.worlds import build_world
+from knowexec.knowledge.loader import load_spec_file
+from knowexec.knowledge.spec import Condition
 
 SHIPPED = Path(__file__).resolve().parents[1] / "knowledge" / "shipped" / "drawer"
 

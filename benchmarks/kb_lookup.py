@@ -18,13 +18,11 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from rdflib import URIRef
 
-from rdflib import URIRef  # noqa: E402
-
-from knowledge import queries as Q  # noqa: E402
-from knowledge.rdf import task_segment_iri  # noqa: E402
-from knowledge.store import SHIPPED_DIR, KnowledgeBase, OxigraphBackend, RdflibMemoryBackend  # noqa: E402
+from knowexec.knowledge import queries as Q
+from knowexec.knowledge.rdf import task_segment_iri
+from knowexec.knowledge.store import SHIPPED_DIR, KnowledgeBase, OxigraphBackend, RdflibMemoryBackend
 
 
 def make_specs(folder: Path, triples: int) -> list[Path]:

@@ -23,10 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from executive.runner import RunOptions, run_task  # noqa: E402
-from knowledge.loader import load_spec_file  # noqa: E402
+from knowexec.executive.runner import RunOptions, run_task
+from knowexec.knowledge.loader import load_spec_file
 
 SHIPPED = Path(__file__).resolve().parents[1] / "knowledge" / "shipped" / "drawer"
 

@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from executive.errors import SetupError
-from knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
-from primitives.adaptive_force import AdaptiveGains, SlideForcePrimitive
-from primitives.base import Primitive
-from primitives.force_relay import ForceThroughImpedance
-from primitives.registry import PRIMITIVES
+from knowexec.executive.errors import SetupError
+from knowexec.knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
+from knowexec.primitives.adaptive_force import AdaptiveGains, SlideForcePrimitive
+from knowexec.primitives.base import Primitive
+from knowexec.primitives.force_relay import ForceThroughImpedance
+from knowexec.primitives.registry import PRIMITIVES
 
 #: The primitive a segment gets when its spec names none, by its first model's type.
 DEFAULT_PRIMITIVE_BY_MODELTYPE = {"CDS": "cds_motion", "GMR": "cds_motion"}

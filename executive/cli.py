@@ -11,7 +11,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Sequence
 
-from knowledge.errors import KnowledgeError, SpecError
+from knowexec import __version__
+from knowexec.knowledge.errors import KnowledgeError, SpecError
 
 EXIT_OK, EXIT_TASK_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -30,6 +31,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog="examples:\n  knowexec run drawer_opening\n  knowexec kb list tasks\n"
                "  knowexec kb show tray_opening_loaded\n  knowexec kb load my_task.yaml",
         formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"knowexec {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     kb = sub.add_parser("kb", parents=[common], help="load, validate, list, show, query and export the knowledge base",
@@ -126,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _open_kb(args: argparse.Namespace):
-    from knowledge.store import KnowledgeBase
+    from knowexec.knowledge.store import KnowledgeBase
 
     kb = KnowledgeBase.open(getattr(args, "kb", None))
     kb.ensure_shipped()
@@ -139,7 +141,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "demo":
         return _DEMO_COMMANDS[args.demo_command](args)
     if args.kb_command == "validate":
-        from knowledge.loader import load_spec_file
+        from knowexec.knowledge.loader import load_spec_file
 
         for path in args.paths:
             specs = load_spec_file(path)
@@ -153,7 +155,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _describe(spec) -> str:
-    from knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
+    from knowexec.knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
 
     if isinstance(spec, TaskSpec):
         return f"task {spec.task} with {len(spec.segments)} segment(s)"
@@ -186,8 +188,8 @@ def _kb_list(kb, args) -> int:
 
 
 def _kb_show(kb, args) -> int:
-    from executive.plan import plan_tree
-    from knowledge.loader import dump_spec_yaml
+    from knowexec.executive.plan import plan_tree
+    from knowexec.knowledge.loader import dump_spec_yaml
 
     task = kb.task(args.task)
     print(plan_tree(task))
@@ -235,9 +237,9 @@ def _table(rows: list[dict]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from executive.progress import Progress
-    from executive.errors import SetupError
-    from executive.runner import SUCCEEDED, RunOptions, run_task, write_run_folder
+    from knowexec.executive.progress import Progress
+    from knowexec.executive.errors import SetupError
+    from knowexec.executive.runner import SUCCEEDED, RunOptions, run_task, write_run_folder
 
     kb = _open_kb(args)
     try:
@@ -265,8 +267,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _demo_record(args: argparse.Namespace) -> int:
-    from executive.demos import DEMONSTRABLE, record_demonstrations
-    from executive.errors import SetupError
+    from knowexec.executive.demos import DEMONSTRABLE, record_demonstrations
+    from knowexec.executive.errors import SetupError
 
     out = args.out or Path("demos") / args.task
     kb = _open_kb(args)
@@ -278,7 +280,7 @@ def _demo_record(args: argparse.Namespace) -> int:
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     from dataclasses import replace
 
-    from world.teacher import TeacherParams
+    from knowexec.world.teacher import TeacherParams
 
     flags = {"target_area": args.target_area, "max_rolls": args.max_rolls}
     for field_name, value in flags.items():
@@ -310,7 +312,7 @@ def _demo_record(args: argparse.Namespace) -> int:
 
 
 def _demo_import(args: argparse.Namespace) -> int:
-    from knowledge.demonstrations import import_recording, write_demonstration
+    from knowexec.knowledge.demonstrations import import_recording, write_demonstration
 
     demo = import_recording(args.path, rate_hz=args.rate)
     print(f"{args.path}: ok, {demo.n_samples} samples over {demo.duration:.2f} s at {demo.rate_hz:g} Hz, "
@@ -325,8 +327,8 @@ def _demo_import(args: argparse.Namespace) -> int:
 
 
 def _demo_plot(args: argparse.Namespace) -> int:
-    from executive.demos import plot_demonstration
-    from knowledge.demonstrations import read_demonstration
+    from knowexec.executive.demos import plot_demonstration
+    from knowexec.knowledge.demonstrations import read_demonstration
 
     demo = read_demonstration(args.folder, load_images=True)
     for path in plot_demonstration(args.folder, demo):

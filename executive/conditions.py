@@ -28,9 +28,9 @@ from typing import Mapping
 
 import numpy as np
 
-from executive.errors import SetupError
-from knowledge.spec import Condition
-from world.interface import Observation
+from knowexec.executive.errors import SetupError
+from knowexec.knowledge.spec import Condition
+from knowexec.world.interface import Observation
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 

@@ -17,7 +17,7 @@ matplotlib.use("Agg")  # files only; no screen needed
 import matplotlib.pyplot as plt
 import numpy as np
 
-from knowledge.demonstrations import Demonstration, PhaseLabel
+from knowexec.knowledge.demonstrations import Demonstration, PhaseLabel
 
 _ROWS = (
     ("position (m)", ("x", "y", "z")),

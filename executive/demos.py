@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from executive.errors import SetupError
-from executive.worlds import WorldSetupError, dough_params
-from knowledge.demonstrations import (
+from knowexec.executive.errors import SetupError
+from knowexec.executive.worlds import WorldSetupError, dough_params
+from knowexec.knowledge.demonstrations import (
     DemoImage,
     Demonstration,
     PhaseLabel,
@@ -27,10 +27,10 @@ from knowledge.demonstrations import (
     read_ground_truth,
     write_demonstration,
 )
-from knowledge.spec import ObjectSpec
-from world.dough import DoughParams
-from world.dough_table import DoughTableParams, DoughTableWorld
-from world.teacher import Teacher, TeacherParams, TeacherRecording
+from knowexec.knowledge.spec import ObjectSpec
+from knowexec.world.dough import DoughParams
+from knowexec.world.dough_table import DoughTableParams, DoughTableWorld
+from knowexec.world.teacher import Teacher, TeacherParams, TeacherRecording
 
 #: Tasks a simulated teacher can demonstrate, and the object of interest it needs.
 DEMONSTRABLE = {"dough_rolling": "dough"}
@@ -115,9 +115,9 @@ def record_demonstrations(task: str, n: int, out: Path, *, dough: ObjectSpec | N
 def plot_demonstration(folder: Path, demo: Demonstration, labels: list[PhaseLabel] | None = None,
                        rec: TeacherRecording | None = None) -> list[Path]:
     """``plots/recording.png`` (Figure 2.3) and ``plots/dough_evolution.png`` (Figure 2.1)."""
-    from executive.demo_plots import plot_dough_evolution, plot_recording
-    from knowledge.demonstrations import DemonstrationError
-    from world.perception import PerceptionError, detect_dough
+    from knowexec.executive.demo_plots import plot_dough_evolution, plot_recording
+    from knowexec.knowledge.demonstrations import DemonstrationError
+    from knowexec.world.perception import PerceptionError, detect_dough
 
     if labels is None:
         try:
@@ -147,7 +147,7 @@ def plot_demonstration(folder: Path, demo: Demonstration, labels: list[PhaseLabe
 
 def _percept_in_pixels(p, homography: np.ndarray) -> dict[str, Any]:
     """The percept's area, contour, centroid and principal axes (to the contour) in pixels."""
-    from world.camera import apply_homography
+    from knowexec.world.camera import apply_homography
 
     to_px = np.linalg.inv(homography)
     centre = apply_homography(to_px, p.centroid[None, :2])[0]

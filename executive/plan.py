@@ -1,9 +1,9 @@
 """A readable picture of a task's plan (after py_trees' ascii trees)."""
 from __future__ import annotations
 
-from knowledge.spec import Condition, TaskSpec
+from knowexec.knowledge.spec import Condition, TaskSpec
 
-from executive.binding import primitive_name
+from knowexec.executive.binding import primitive_name
 
 
 def describe_condition(cond: Condition | None, default: str = "") -> str:

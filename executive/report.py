@@ -15,7 +15,7 @@ matplotlib.use("Agg")  # files only; no screen needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from executive.trace import Trace  # noqa: E402
+from knowexec.executive.trace import Trace  # noqa: E402
 
 _PANELS = (
     ("position (m)", (("x", "x"), ("x_d", "x_d (desired)"), ("true_q", "q (true)"))),

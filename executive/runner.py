@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from executive.binding import Binding, bind_segment
-from executive.errors import SetupError
-from executive.conditions import Check, ConditionContext, ConditionError, compile_condition, default_stop
-from executive.progress import Progress
-from executive.trace import Trace
-from executive.worlds import build_world
-from knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
+from knowexec.executive.binding import Binding, bind_segment
+from knowexec.executive.errors import SetupError
+from knowexec.executive.conditions import Check, ConditionContext, ConditionError, compile_condition, default_stop
+from knowexec.executive.progress import Progress
+from knowexec.executive.trace import Trace
+from knowexec.executive.worlds import build_world
+from knowexec.knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
 
 SUCCEEDED, FAILED, TIMED_OUT, HALTED = "succeeded", "failed", "timed_out", "halted"
 
@@ -263,7 +263,7 @@ def write_run_folder(result: RunResult, runs_dir: Path, plots: bool = True) -> P
     summary = result.summary()
     (partial / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if plots:
-        from executive.report import plot_run  # matplotlib is slow to import: only when plotting
+        from knowexec.executive.report import plot_run  # matplotlib is slow to import: only when plotting
         plot_run(result.trace, partial / "plots", title=f"{result.task}: {result.status}")
     partial.rename(folder)  # a run folder appears whole or not at all
     result.run_dir = folder

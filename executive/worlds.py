@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from executive.errors import SetupError
-from knowledge.spec import ObjectSpec, TaskSpec
-from world.dough import DoughParams
-from world.scenes import ROBOTS, SCENES, build_scene
-from world.slide import SlideParams
+from knowexec.executive.errors import SetupError
+from knowexec.knowledge.spec import ObjectSpec, TaskSpec
+from knowexec.world.dough import DoughParams
+from knowexec.world.scenes import ROBOTS, SCENES, build_scene
+from knowexec.world.slide import SlideParams
 
 
 class WorldSetupError(SetupError):

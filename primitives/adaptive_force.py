@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from world.interface import Command, Observation
+from knowexec.world.interface import Command, Observation
 
 CASES = ("I", "II", "pd")
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from world.interface import Command, Observation
+from knowexec.world.interface import Command, Observation
 
 
 class Primitive(Protocol):

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from world.interface import ArmState, rotation_error
+from knowexec.world.interface import ArmState, rotation_error
 
 _EYE3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 

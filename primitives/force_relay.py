@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from primitives.base import Primitive
-from primitives.cartesian_impedance import CartesianImpedance, ImpedanceGains
-from world.interface import Command, Observation
+from knowexec.primitives.base import Primitive
+from knowexec.primitives.cartesian_impedance import CartesianImpedance, ImpedanceGains
+from knowexec.world.interface import Command, Observation
 
 
 def axis_frame(axis: Any) -> np.ndarray:

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from primitives.adaptive_force import CloseDrawer, OpenDrawer
-from primitives.base import Primitive
+from knowexec.primitives.adaptive_force import CloseDrawer, OpenDrawer
+from knowexec.primitives.base import Primitive
 
 PRIMITIVES: dict[str, type] = {
     OpenDrawer.name: OpenDrawer,

@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from world.interface import ArmState, Command, Observation, rotation_error
+from knowexec.world.interface import ArmState, Command, Observation, rotation_error
 
 N_JOINTS = 7
 # Published LWR 4 values (DESIGN.md): DH lengths (m), joint and torque limits.

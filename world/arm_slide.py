@@ -18,10 +18,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from world.arm import ArmParams, LwrArm, handle_grip
-from world.interface import rotation_error
-from world.interface import Command, Observation, ObjectState
-from world.slide import NO_NOISE, SensorNoise, SlideParams, SlideWorld
+from knowexec.world.arm import ArmParams, LwrArm, handle_grip
+from knowexec.world.interface import rotation_error
+from knowexec.world.interface import Command, Observation, ObjectState
+from knowexec.world.slide import NO_NOISE, SensorNoise, SlideParams, SlideWorld
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from world.arm import ArmParams, LwrArm, rolling_pin
-from world.camera import (
+from knowexec.world.arm import ArmParams, LwrArm, rolling_pin
+from knowexec.world.camera import (
     PinholeCamera,
     calibrate_plane_homography,
     calibration_markers,
@@ -27,9 +27,9 @@ from world.camera import (
     render_top_view,
     top_view_camera,
 )
-from world.dough import DoughParams, HeightFieldDough, PinContact, RollingPin
-from world.interface import Command, ObjectState, Observation
-from world.perception import DoughPercept, detect_dough
+from knowexec.world.dough import DoughParams, HeightFieldDough, PinContact, RollingPin
+from knowexec.world.interface import Command, ObjectState, Observation
+from knowexec.world.perception import DoughPercept, detect_dough
 
 _GRAVITY = (0.0, 0.0, -9.81)
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from world.slide import SlideParams, SlideWorld
+from knowexec.world.slide import SlideParams, SlideWorld
 
 
 def _slide_scene(kind: str) -> Callable[..., Any]:
@@ -37,7 +37,7 @@ def _slide_scene(kind: str) -> Callable[..., Any]:
         if params.name != key:
             raise ValueError(f"object key {key!r} differs from its name {params.name!r}")
         if robot == "lwr":
-            from world.arm_slide import ArmSlideWorld
+            from knowexec.world.arm_slide import ArmSlideWorld
             cls: type = ArmSlideWorld
         else:
             cls = SlideWorld
@@ -48,8 +48,8 @@ def _slide_scene(kind: str) -> Callable[..., Any]:
 
 
 def _dough_scene(objects: Mapping[str, Any], robot: str = "lwr", **options: Any) -> Any:
-    from world.dough import DoughParams
-    from world.dough_table import DoughTableParams, DoughTableWorld
+    from knowexec.world.dough import DoughParams
+    from knowexec.world.dough_table import DoughTableParams, DoughTableWorld
 
     if len(objects) != 1:
         raise ValueError(f"the dough table holds exactly one dough, got {len(objects)}: {sorted(objects)}")
@@ -123,7 +123,7 @@ def example_tray(load: float = 0.0) -> SlideParams:
 def example_objects(name: str) -> dict[str, Any]:
     """Example objects of a scene (``KeyError`` naming the scenes if unknown)."""
     if name == "dough_table":
-        from world.dough import DoughParams
+        from knowexec.world.dough import DoughParams
         return {"dough": DoughParams()}
     examples = {"drawer_cabinet": example_drawer, "printer": example_tray}
     if name not in examples:

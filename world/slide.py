@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from world.interface import Command, Observation, ObjectState
+from knowexec.world.interface import Command, Observation, ObjectState
 
 KINDS = ("drawer", "tray")
 _GRAVITY = (0.0, 0.0, -9.81)

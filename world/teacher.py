@@ -30,10 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from world.interface import rotation_error
-from world.dough_table import DoughTableWorld, pin_pose
-from world.interface import Command
-from world.perception import DoughPercept
+from knowexec.world.interface import rotation_error
+from knowexec.world.dough_table import DoughTableWorld, pin_pose
+from knowexec.world.interface import Command
+from knowexec.world.perception import DoughPercept
 
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw", "fx", "fy", "fz", "tx", "ty", "tz")
 PHASES = ("reach", "roll", "back")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from executive.cli import main
+from knowexec.executive.cli import main
 
 SHIPPED = Path(__file__).resolve().parents[2] / "knowledge" / "shipped" / "drawer"
 
@@ -177,7 +177,7 @@ def test_editing_the_spec_in_the_kb_changes_the_next_run(kb, tmp_path, capsys):
 
 
 def test_console_script_entry_point(kb):
-    proc = subprocess.run([sys.executable, "-m", "executive.cli", "kb", "list", "tasks"],
+    proc = subprocess.run([sys.executable, "-m", "knowexec", "kb", "list", "tasks"],
                           capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
     assert proc.returncode == 0 and "drawer_opening" in proc.stdout
 
@@ -204,9 +204,9 @@ def test_sigint_halts_the_run_and_still_writes_it(kb, tmp_path):
     (tmp_path / "long_hold.yaml").write_text(text)
     env = {**__import__("os").environ, "KNOWEXEC_KB": str(kb)}
     root = Path(__file__).resolve().parents[2]
-    subprocess.run([sys.executable, "-m", "executive.cli", "kb", "load", str(tmp_path / "long_hold.yaml")],
+    subprocess.run([sys.executable, "-m", "knowexec", "kb", "load", str(tmp_path / "long_hold.yaml")],
                    check=True, capture_output=True, env=env, cwd=root)
-    proc = subprocess.Popen([sys.executable, "-m", "executive.cli", "run", "long_hold", "--no-plots",
+    proc = subprocess.Popen([sys.executable, "-m", "knowexec", "run", "long_hold", "--no-plots",
                              "--runs", str(tmp_path / "runs")], env=env, cwd=root,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from executive.conditions import ConditionContext, ConditionError, compile_condition
-from knowledge.spec import Condition
-from world.interface import ObjectState, Observation
+from knowexec.executive.conditions import ConditionContext, ConditionError, compile_condition
+from knowexec.knowledge.spec import Condition
+from knowexec.world.interface import ObjectState, Observation
 
 DRAWER_POSE = np.array([[0, -1, 0, 0.5], [1, 0, 0, 0.0], [0, 0, 1, 0.4], [0, 0, 0, 1.0]])  # x axis = world y
 

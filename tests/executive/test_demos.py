@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from executive.cli import main
-from executive.demos import DemoSetupError, record_demonstrations
-from knowledge.demonstrations import (CHANNELS, list_demonstrations, read_demonstration,
+from knowexec.executive.cli import main
+from knowexec.executive.demos import DemoSetupError, record_demonstrations
+from knowexec.knowledge.demonstrations import (CHANNELS, list_demonstrations, read_demonstration,
                                       read_ground_truth)
-from knowledge.loader import load_spec_file
-from world.teacher import TeacherParams
+from knowexec.knowledge.loader import load_spec_file
+from knowexec.world.teacher import TeacherParams
 
 ONE_ROLL = TeacherParams(max_rolls=1)
 

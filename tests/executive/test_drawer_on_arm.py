@@ -5,15 +5,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from executive.runner import SUCCEEDED, RunOptions, run_task
-from executive.worlds import WorldSetupError, build_world
-from knowledge.loader import load_spec_file
-from primitives.adaptive_force import OpenDrawer
-from primitives.force_relay import ForceThroughImpedance
-from world.arm_slide import ArmSlideWorld
-from world.interface import Command
-from world.scenes import example_drawer
-from world.slide import SlideWorld
+from knowexec.executive.runner import SUCCEEDED, RunOptions, run_task
+from knowexec.executive.worlds import WorldSetupError, build_world
+from knowexec.knowledge.loader import load_spec_file
+from knowexec.primitives.adaptive_force import OpenDrawer
+from knowexec.primitives.force_relay import ForceThroughImpedance
+from knowexec.world.arm_slide import ArmSlideWorld
+from knowexec.world.interface import Command
+from knowexec.world.scenes import example_drawer
+from knowexec.world.slide import SlideWorld
 
 SHIPPED = Path(__file__).resolve().parents[2] / "knowledge" / "shipped" / "drawer"
 

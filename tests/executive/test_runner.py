@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from executive.errors import SetupError
-from executive.runner import FAILED, HALTED, SUCCEEDED, TIMED_OUT, RunOptions, run_task, write_run_folder
-from executive.trace import read_trace_csv
-from knowledge.loader import load_spec_file
-from knowledge.spec import Condition
-from world.slide import SlideWorld
+from knowexec.executive.errors import SetupError
+from knowexec.executive.runner import FAILED, HALTED, SUCCEEDED, TIMED_OUT, RunOptions, run_task, write_run_folder
+from knowexec.executive.trace import read_trace_csv
+from knowexec.knowledge.loader import load_spec_file
+from knowexec.knowledge.spec import Condition
+from knowexec.world.slide import SlideWorld
 
 SHIPPED = Path(__file__).resolve().parents[2] / "knowledge" / "shipped" / "drawer"
 

@@ -8,7 +8,7 @@ from typing import Callable
 import pytest
 
 from kb_helpers import tiny_gmm
-from knowledge.gmm import write_lasa_gmm
+from knowexec.knowledge.gmm import write_lasa_gmm
 
 
 @pytest.fixture

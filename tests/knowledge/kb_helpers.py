@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from knowledge.gmm import GaussianMixtureFile
+from knowexec.knowledge.gmm import GaussianMixtureFile
 
 REPO = Path(__file__).resolve().parents[2]
 PANCAKE = REPO.parent / "shared/data/robohow-pancake"

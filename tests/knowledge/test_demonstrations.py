@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import knowledge.demonstrations as dm
-from knowledge.demonstrations import (
+import knowexec.knowledge.demonstrations as dm
+from knowexec.knowledge.demonstrations import (
     CHANNELS,
     COLUMNS,
     UNITS,
@@ -30,7 +30,7 @@ from knowledge.demonstrations import (
     rpy_to_matrix,
     write_demonstration,
 )
-from knowledge.errors import KnowledgeError
+from knowexec.knowledge.errors import KnowledgeError
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "demonstrations.md"
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 import pytest
 
 from kb_helpers import PANCAKE
-from knowledge.gmm import read_lasa_gmm
-from knowledge.loader import dump_spec_yaml, load_spec_file
-from knowledge.rdf import file_graph_iri, graph_to_specs, specs_to_graph
-from knowledge.store import KnowledgeBase
+from knowexec.knowledge.gmm import read_lasa_gmm
+from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file
+from knowexec.knowledge.rdf import file_graph_iri, graph_to_specs, specs_to_graph
+from knowexec.knowledge.store import KnowledgeBase
 
 SEGMENTS = {"reaching": 1.0, "swipping": 2.0, "flipping": 3.0, "back": 4.0}
 #: (K, D) of master, slave, coupling per segment, as in the files' first two lines

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from kb_helpers import tiny_gmm
-from knowledge.errors import SpecError
-from knowledge.gmm import read_lasa_gmm, write_lasa_gmm
+from knowexec.knowledge.errors import SpecError
+from knowexec.knowledge.gmm import read_lasa_gmm, write_lasa_gmm
 
 
 def test_write_read_round_trip_is_exact(tmp_path):

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from kb_helpers import SEGMENT, TABLE_2_3
-from knowledge.errors import KnowledgeError, SpecError
-from knowledge.loader import dump_spec_yaml, load_spec_file, load_task_file, parse_condition
-from knowledge.spec import Condition, ObjectSpec, SegmentSpec, TaskSpec
+from knowexec.knowledge.errors import KnowledgeError, SpecError
+from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file, load_task_file, parse_condition
+from knowexec.knowledge.spec import Condition, ObjectSpec, SegmentSpec, TaskSpec
 
 
 def err(path, needle=None):

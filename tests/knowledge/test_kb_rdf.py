@@ -8,13 +8,13 @@ import pytest
 from rdflib import RDF, RDFS, Graph, URIRef
 
 from kb_helpers import SEGMENT, SHIPPED
-from knowledge.loader import dump_spec_yaml, load_spec_file
-from knowledge.rdf import (
+from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file
+from knowexec.knowledge.rdf import (
     CONDITION_CLASSES, DUL, KX, OBJECT_CLASSES, ONTOLOGY_FILE, SOMA, file_graph_iri, graph_to_specs,
     object_from_rdf, object_iri, segment_from_rdf, spec_iri, spec_to_graph, specs_to_graph,
     task_from_rdf, task_iri, task_segment_iri,
 )
-from knowledge.spec import (
+from knowexec.knowledge.spec import (
     Condition, FrictionSpec, IOSpec, Model, ModelFile, ObjectSpec, PhaseSpec, SegmentSpec, TaskSpec,
 )
 

@@ -13,11 +13,11 @@ import pytest
 from rdflib import Graph, Literal
 
 from kb_helpers import SEGMENT, TASK
-from knowledge import queries as Q
-from knowledge.errors import KnowledgeError, SpecError
-from knowledge.loader import load_task_file
-from knowledge.rdf import KX, file_graph_iri, task_segment_iri
-from knowledge.store import KnowledgeBase, SparqlEndpointBackend
+from knowexec.knowledge import queries as Q
+from knowexec.knowledge.errors import KnowledgeError, SpecError
+from knowexec.knowledge.loader import load_task_file
+from knowexec.knowledge.rdf import KX, file_graph_iri, task_segment_iri
+from knowexec.knowledge.store import KnowledgeBase, SparqlEndpointBackend
 
 
 

@@ -9,11 +9,11 @@ import pytest
 from rdflib import Dataset, Graph, Literal, URIRef
 
 from kb_helpers import SEGMENT, SHIPPED, TASK
-from knowledge import queries as Q
-from knowledge.errors import KnowledgeError, SpecError
-from knowledge.loader import load_spec_file, load_task_file
-from knowledge.rdf import KX, ONTOLOGY_GRAPH, SOMA, file_graph_iri, task_iri, task_segment_iri
-from knowledge.store import (
+from knowexec.knowledge import queries as Q
+from knowexec.knowledge.errors import KnowledgeError, SpecError
+from knowexec.knowledge.loader import load_spec_file, load_task_file
+from knowexec.knowledge.rdf import KX, ONTOLOGY_GRAPH, SOMA, file_graph_iri, task_iri, task_segment_iri
+from knowexec.knowledge.store import (
     KnowledgeBase, OxigraphBackend, QueryResult, RdflibMemoryBackend, default_location, inject_values,
 )
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from primitives.adaptive_force import (AdaptiveForceController, AdaptiveGains, LqrPolicy,
+from knowexec.primitives.adaptive_force import (AdaptiveForceController, AdaptiveGains, LqrPolicy,
                                        MultiSineReference, Reference, friction_basis)
 
 M_TRUE = 3.0

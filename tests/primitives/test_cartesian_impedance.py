@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from primitives.cartesian_impedance import (
+from knowexec.primitives.cartesian_impedance import (
     CartesianImpedance,
     ImpedanceGains,
     rotation_error,
 )
-from world.arm import ArmParams, ArmWorld
-from world.interface import Command
+from knowexec.world.arm import ArmParams, ArmWorld
+from knowexec.world.interface import Command
 
 STIFF = {"translational": 2000.0, "rotational": 150.0}
 

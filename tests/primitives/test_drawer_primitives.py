@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from primitives.adaptive_force import (INTERNAL_KEYS, AdaptiveGains, CloseDrawer,
+from knowexec.primitives.adaptive_force import (INTERNAL_KEYS, AdaptiveGains, CloseDrawer,
                                        LqrPolicy, OpenDrawer)
-from primitives.registry import PRIMITIVES, make_primitive
-from world.interface import Observation
-from world.scenes import build_scene, example_drawer, example_tray
+from knowexec.primitives.registry import PRIMITIVES, make_primitive
+from knowexec.world.interface import Observation
+from knowexec.world.scenes import build_scene, example_drawer, example_tray
 
 GOAL = 0.10
 STATIC = 8.0        # example_drawer's breakaway force (N)
@@ -141,7 +141,7 @@ def test_velocity_deadband_removes_the_dither_of_a_noisy_velocity_at_rest():
     dithers by +-theta^_0 and theta^_0 drifts down (E[sign(n) n] > 0). A dead band above
     the noise (not in the seed, off by default) removes both."""
     import numpy as _np
-    from primitives.adaptive_force import AdaptiveForceController, AdaptiveGains, Setpoint
+    from knowexec.primitives.adaptive_force import AdaptiveForceController, AdaptiveGains, Setpoint
 
     rng = _np.random.default_rng(0)
     noise = (1e-3 * rng.standard_normal(5000)).tolist()

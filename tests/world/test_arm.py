@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from world.arm import (
+from knowexec.world.arm import (
     D1,
     D3,
     D5,
@@ -20,7 +20,7 @@ from world.arm import (
     rotation_error,
     translation,
 )
-from world.interface import Command
+from knowexec.world.interface import Command
 
 QUIET = {"ft_force_std": 0.0, "ft_torque_std": 0.0}
 

@@ -8,7 +8,7 @@ from dough_shapes import (  # tests/world/dough_shapes.py (pytest puts this fold
     cap,
 )
 
-from world.camera import (
+from knowexec.world.camera import (
     DEFAULT_TABLE_XY,
     DOUGH_COLOR,
     PinholeCamera,

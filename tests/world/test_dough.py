@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pytest
 
-from world.dough import (
+from knowexec.world.dough import (
     AREA_MIN_HEIGHT,
     DoughParams,
     HeightFieldDough,

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from primitives.cartesian_impedance import CartesianImpedance, ImpedanceGains
-from world.dough_table import DoughTableParams, DoughTableWorld, pin_pose
-from world.interface import Command
-from world.scenes import build_scene
+from knowexec.primitives.cartesian_impedance import CartesianImpedance, ImpedanceGains
+from knowexec.world.dough_table import DoughTableParams, DoughTableWorld, pin_pose
+from knowexec.world.interface import Command
+from knowexec.world.scenes import build_scene
 
 
 @pytest.fixture(scope="module")

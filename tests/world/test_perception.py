@@ -8,7 +8,7 @@ from dough_shapes import (  # tests/world/dough_shapes.py (pytest puts this fold
     cap,
 )
 
-from world.camera import (
+from knowexec.world.camera import (
     DEFAULT_TABLE_XY,
     calibrate_plane_homography,
     calibration_markers,
@@ -16,7 +16,7 @@ from world.camera import (
     render_top_view,
     top_view_camera,
 )
-from world.perception import (
+from knowexec.world.perception import (
     DoughPercept,
     PerceptionError,
     detect_dough,

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import pytest
 
-from world.scenes import build_scene, example_drawer, example_objects, example_tray
-from world.slide import NO_NOISE, SlideWorld
+from knowexec.world.scenes import build_scene, example_drawer, example_objects, example_tray
+from knowexec.world.slide import NO_NOISE, SlideWorld
 
 
 def test_known_scenes_build_one_slide_world():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from world.interface import Command
-from world.slide import (NO_NOISE, SensorNoise, SlideParams, SlideWorld,
+from knowexec.world.interface import Command
+from knowexec.world.slide import (NO_NOISE, SensorNoise, SlideParams, SlideWorld,
                          closing_contact_friction, stribeck_friction)
 
 DT = 0.001

@@ -4,8 +4,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from world.dough_table import DoughTableParams, DoughTableWorld
-from world.teacher import CHANNELS, PHASES, Teacher, TeacherParams, min_jerk, rpy
+from knowexec.world.dough_table import DoughTableParams, DoughTableWorld
+from knowexec.world.teacher import CHANNELS, PHASES, Teacher, TeacherParams, min_jerk, rpy
 
 ONE_ROLL = TeacherParams(max_rolls=1)
 

@@ -10,15 +10,14 @@ Run from anywhere: ``python knowledge/shipped/examples/make_models.py``.
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 from sklearn.mixture import GaussianMixture
 
+from knowexec.knowledge.gmm import GaussianMixtureFile, write_lasa_gmm
+
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parents[2]))          # the repository root, for `knowledge`
-from knowledge.gmm import GaussianMixtureFile, write_lasa_gmm  # noqa: E402
 
 SEED = 7
 DT = 0.02
