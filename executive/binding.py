@@ -16,6 +16,7 @@ from knowexec.primitives.adaptive_force import AdaptiveGains, SlideForcePrimitiv
 from knowexec.primitives.base import Primitive
 from knowexec.primitives.force_relay import ForceThroughImpedance
 from knowexec.primitives.registry import PRIMITIVES
+from knowexec.transforms import is_identity_rotation
 
 #: The primitive a segment gets when its spec names none, by its first model's type.
 DEFAULT_PRIMITIVE_BY_MODELTYPE = {"CDS": "cds_motion", "GMR": "cds_motion"}
@@ -80,7 +81,7 @@ def _slide_primitive(cls: type[SlideForcePrimitive], segment: SegmentSpec, obj: 
         raise BindingError(f"{where}: unknown parameter(s) {', '.join(unknown)} for {name} "
                            f"(known: {', '.join(_SLIDE_PARAMETERS)})")
     rotation = segment.attractor[:3, :3]
-    if not np.allclose(rotation, np.eye(3), atol=1e-3):
+    if not is_identity_rotation(rotation):
         raise BindingError(f"{where}: {name} moves along the slide only; its attractor's rotation must be "
                            "the identity (the end effector is attached rigidly to the handle)")
     offset = segment.attractor[:3, 3]

@@ -40,6 +40,9 @@ from typing import Any
 
 import numpy as np
 
+from knowexec.transforms import RIGID_EXPECTED, quaternion_to_rpy, rigid_defect
+from knowexec.transforms import rpy_to_matrix  # noqa: F401  re-exported: the format's API
+
 from .errors import KnowledgeError
 
 FORMAT_NAME = "knowexec-demonstration"
@@ -75,9 +78,6 @@ DEG_SLIP_RAD = 2 * math.pi * 1.01
 MS_SLIP_S = 0.5
 #: Largest |norm - 1| of an imported quaternion.
 QUAT_NORM_TOL = 0.01
-#: Rigid-transform tolerance of a camera pose (as the spec loader's).
-RIGID_TOL = 1e-3
-
 #: Keys of ``metadata.json`` the writer derives from the Demonstration's fields.
 STRUCTURAL_KEYS: tuple[str, ...] = ("format", "version", "rate_hz", "units", "orientation",
                                     "images")
@@ -206,33 +206,6 @@ class Demonstration:
         return self.data[:, 9:12]
 
 
-# ----------------------------------------------------------------------------- rotations
-
-def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
-    """(..., 3) roll, pitch, yaw -> (..., 3, 3) ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
-    rpy = np.asarray(rpy, dtype=float)
-    cr, sr = np.cos(rpy[..., 0]), np.sin(rpy[..., 0])
-    cp, sp = np.cos(rpy[..., 1]), np.sin(rpy[..., 1])
-    cy, sy = np.cos(rpy[..., 2]), np.sin(rpy[..., 2])
-    r = np.empty(rpy.shape[:-1] + (3, 3))
-    r[..., 0, 0], r[..., 0, 1], r[..., 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-    r[..., 1, 0], r[..., 1, 1], r[..., 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
-    r[..., 2, 0], r[..., 2, 1], r[..., 2, 2] = -sp, cp * sr, cp * cr
-    return r
-
-
-def quaternion_to_rpy(q: np.ndarray) -> np.ndarray:
-    """(..., 4) unit quaternions (w, x, y, z) -> (..., 3) roll, pitch, yaw of the same
-    rotation (``ORIENTATION`` convention); roll, yaw in (-pi, pi], pitch in [-pi/2, pi/2].
-    q and -q give the same angles."""
-    q = np.asarray(q, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
-
-
 # ----------------------------------------------------------------------------- checks
 
 def _check_series(t: np.ndarray, data: np.ndarray, rate_hz: float, where: str) -> None:
@@ -354,12 +327,10 @@ def _check_camera(cam: Any, file: str | Path | None, where: str) -> None:
             raise _meta_err(file, where, "camera.intrinsics", "expected K = [[fx, s, cx],"
                             " [0, fy, cy], [0, 0, 1]] with fx, fy > 0 (pixels)")
     if "pose" in cam:
-        p = _matrix(cam["pose"], (4, 4), file, where, "camera.pose")
-        r = p[:3, :3]
-        if (not np.allclose(p[3], [0, 0, 0, 1], atol=RIGID_TOL)
-                or not np.allclose(r.T @ r, np.eye(3), atol=RIGID_TOL) or np.linalg.det(r) < 0):
-            raise _meta_err(file, where, "camera.pose", "expected a rigid 4x4 transform"
-                            " (rotation, translation in m, last row 0 0 0 1)")
+        defect = rigid_defect(_matrix(cam["pose"], (4, 4), file, where, "camera.pose"))
+        if defect is not None:
+            raise _meta_err(file, where, "camera.pose", f"expected {RIGID_EXPECTED}, the"
+                            f" translation in m; {defect}")
     if "homography" in cam:
         h = _matrix(cam["homography"], (3, 3), file, where, "camera.homography")
         if abs(np.linalg.det(h)) < 1e-12 * max(1.0, float(np.abs(h).max()) ** 3):

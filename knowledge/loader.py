@@ -33,6 +33,8 @@ import numpy as np
 import yaml
 from referencing import Registry, Resource
 
+from knowexec.transforms import RIGID_EXPECTED, rigid_defect
+
 from .errors import SpecError
 from .gmm import read_lasa_gmm
 from .spec import (
@@ -41,9 +43,6 @@ from .spec import (
 )
 
 SCHEMA_DIR = Path(__file__).with_name("schemas")
-
-#: Tolerance of the rigid-transform check (SPEC-FORMAT.md: 1e-3; the PR2 files are within 1.5e-4).
-RIGID_TOL = 1e-3
 
 #: Model types whose ``.gmm``/``.txt`` files are read as LASA-layout GMMs while loading.
 GMM_MODELTYPES = ("CDS", "GMR")
@@ -333,17 +332,10 @@ def _matrix(doc: _Doc, p: Path_, rows: list) -> np.ndarray:
     m = np.array(rows, dtype=float)
     if not np.all(np.isfinite(m)):
         raise doc.err(p, "a 4x4 rigid transform of finite numbers", problem="contains inf or nan")
-    expected = ("a rigid transform (rotation orthonormal within 1e-3, determinant +1,"
-                " last row 0 0 0 1)")
-    if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0], rtol=0.0, atol=1e-9):
-        raise doc.err(p + (3,), expected, problem=f"expected {expected}; the last row is {m[3].tolist()}")
-    r = m[:3, :3]
-    off = float(np.max(np.abs(r @ r.T - np.eye(3))))
-    if off > RIGID_TOL:
-        raise doc.err(p, expected, problem=f"expected {expected}; the rotation is off orthonormal by {off:.3g}")
-    det = float(np.linalg.det(r))
-    if abs(det - 1.0) > RIGID_TOL:
-        raise doc.err(p, expected, problem=f"expected {expected}; the rotation has determinant {det:.4g}")
+    defect = rigid_defect(m)
+    if defect is not None:
+        field = p + (defect.row,) if defect.row is not None else p
+        raise doc.err(field, RIGID_EXPECTED, problem=f"expected {RIGID_EXPECTED}; {defect}")
     return m
 
 

@@ -32,7 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from knowexec.world.interface import ArmState, rotation_error
+from knowexec.transforms import as_rotation, rotation_error
+from knowexec.world.interface import ArmState
 
 _EYE3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
@@ -50,12 +51,8 @@ def _vector(value: Any, n: int, what: str, *, nonneg: bool = True) -> tuple[floa
 
 
 def _rotation(value: Any, what: str) -> tuple[tuple[float, ...], ...]:
-    r = np.asarray(value, dtype=float)
-    if r.shape != (3, 3):
-        raise ValueError(f"{what} must be a 3x3 rotation matrix, got shape {r.shape}")
-    if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0.0:
-        raise ValueError(f"{what} must be orthonormal with determinant +1")
-    return tuple(tuple(float(v) for v in row) for row in r)
+    """A 3x3 rotation (``knowexec.transforms.RIGID_TOL``) as a tuple of row tuples."""
+    return tuple(map(tuple, as_rotation(value, what).tolist()))
 
 
 @dataclass(frozen=True)

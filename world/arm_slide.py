@@ -18,8 +18,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from knowexec.transforms import rotation_error
 from knowexec.world.arm import ArmParams, LwrArm, handle_grip
-from knowexec.world.interface import rotation_error
 from knowexec.world.interface import Command, Observation, ObjectState
 from knowexec.world.slide import NO_NOISE, SensorNoise, SlideParams, SlideWorld
 

@@ -32,6 +32,8 @@ from scipy import ndimage
 from scipy.optimize import least_squares
 from scipy.special import ndtri
 
+from knowexec.transforms import as_rigid
+
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 DEFAULT_TABLE_XY = (-0.10, 1.20, -0.60, 0.60)    # table top bounds (xmin, xmax, ymin, ymax), m
@@ -60,13 +62,7 @@ class PinholeCamera:
     k1: float = 0.0                 # radial distortion, x_d = x (1 + k1 r^2)
 
     def __post_init__(self) -> None:
-        pose = np.asarray(self.pose, dtype=float)
-        if pose.shape != (4, 4):
-            raise ValueError(f"camera pose must be 4x4, got shape {pose.shape}")
-        rot = pose[:3, :3]
-        if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
-            raise ValueError("camera pose rotation must be a proper rotation (R^T R = I, det +1)")
-        object.__setattr__(self, "pose", pose)
+        object.__setattr__(self, "pose", as_rigid(self.pose, "camera pose"))
 
     # -- intrinsics ---------------------------------------------------------------------
     @property

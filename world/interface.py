@@ -6,10 +6,11 @@ only through this interface); the executive owns the loop that passes them.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from knowexec.transforms import rotation_error  # noqa: F401  re-exported: world/arm.py imports it here
 
 
 @dataclass(frozen=True)
@@ -73,28 +74,3 @@ class Command:
 
     force: np.ndarray = field(default_factory=lambda: np.zeros(3))   # (3,) N
     joint_torques: np.ndarray | None = None                         # (n,) N m
-
-
-# Shared by the worlds (the teacher's hand, the grip) and the controllers (impedance).
-def rotation_error(r_desired: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Axis-angle vector (world frame) of R_d R^T, the rotation taking R to R_d.
-
-    Log map of SO(3) (Murray, Li, Sastry 1994, eq. 2.17): theta = acos((tr R_e - 1)/2),
-    axis from the skew part; near theta = pi from (R_e + R_e^T)/2 - cos(theta) I =
-    (1 - cos theta) a a^T instead.
-    """
-    re = r_desired @ r.T
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = re.tolist()   # floats: fast
-    c = min(1.0, max(-1.0, 0.5 * (a00 + a11 + a22 - 1.0)))
-    theta = math.acos(c)
-    if c > -0.9:
-        s = math.sin(theta)
-        k = 0.5 if s < 1e-9 else 0.5 * theta / s
-        return np.array((k * (a21 - a12), k * (a02 - a20), k * (a10 - a01)))
-    w = np.array((a21 - a12, a02 - a20, a10 - a01))
-    aat = (0.5 * (re + re.T) - c * np.eye(3)) / (1.0 - c)
-    i = int(np.argmax(np.diag(aat)))
-    axis = aat[:, i] / math.sqrt(aat[i, i])
-    if float(axis @ w) < 0.0:
-        axis = -axis
-    return theta * axis

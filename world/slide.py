@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from knowexec.transforms import as_rigid
 from knowexec.world.interface import Command, Observation, ObjectState
 
 KINDS = ("drawer", "tray")
@@ -53,20 +54,13 @@ _NOISE_BLOCK = 4096          # rows of pre-drawn noise (9 normals a row)
 
 
 def _identity_pose() -> tuple[tuple[float, ...], ...]:
-    return tuple(tuple(float(v) for v in row) for row in np.eye(4))
+    return _as_pose(np.eye(4))
 
 
 def _as_pose(pose: Any) -> tuple[tuple[float, ...], ...]:
-    """A 4x4 rigid transform as a tuple of row tuples (hashable, immutable)."""
-    m = np.asarray(pose, dtype=float)
-    if m.shape != (4, 4):
-        raise ValueError(f"pose must be a 4x4 matrix, got shape {m.shape}")
-    r = m[:3, :3]
-    if not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) < 0.0:
-        raise ValueError("pose rotation must be orthonormal with determinant +1")
-    if not np.allclose(m[3], (0.0, 0.0, 0.0, 1.0)):
-        raise ValueError("pose last row must be [0, 0, 0, 1]")
-    return tuple(tuple(float(v) for v in row) for row in m)
+    """A 4x4 rigid transform (``knowexec.transforms.RIGID_TOL``) as a tuple of row tuples
+    (hashable, immutable); ValueError if it is not one."""
+    return tuple(map(tuple, as_rigid(pose, "slide pose").tolist()))
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from knowexec.world.interface import rotation_error
+from knowexec.transforms import matrix_to_rpy, rotation_error, rotvec_to_matrix
 from knowexec.world.dough_table import DoughTableWorld, pin_pose
 from knowexec.world.interface import Command
 from knowexec.world.perception import DoughPercept
@@ -116,10 +116,9 @@ class TeacherRecording:
 
 
 def rpy(rotation: np.ndarray) -> tuple[float, float, float]:
-    """Roll, pitch, yaw with R = Rz(yaw) Ry(pitch) Rx(roll) (extrinsic XYZ)."""
-    r = rotation
-    pitch = -math.asin(max(-1.0, min(1.0, r[2, 0])))
-    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
+    """Roll, pitch, yaw with R = Rz(yaw) Ry(pitch) Rx(roll) (extrinsic XYZ; ``matrix_to_rpy``)."""
+    roll, pitch, yaw = matrix_to_rpy(rotation).tolist()
+    return roll, pitch, yaw
 
 
 def min_jerk(s: float) -> float:
@@ -264,7 +263,7 @@ def _blend(a: np.ndarray, b: np.ndarray, duration: float):
         s = min_jerk(elapsed / duration)
         pose = np.eye(4)
         pose[:3, 3] = a[:3, 3] + s * (b[:3, 3] - a[:3, 3])
-        pose[:3, :3] = _rodrigues(s * rot) @ a[:3, :3]
+        pose[:3, :3] = rotvec_to_matrix(s * rot) @ a[:3, :3]
         return pose, 0.0, False
 
     return target
@@ -293,22 +292,16 @@ def _rolling(a: np.ndarray, b: np.ndarray, duration: float, amplitude: float, co
     return target
 
 
-def _rodrigues(rotvec: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(rotvec))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = rotvec / angle
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
-
-
 class _Recorder:
-    """Samples the twelve variables at the recording rate (from the world's sensors)."""
+    """Samples the twelve variables at the recording rate (from the world's sensors); the
+    tool's rotations are kept as matrices and turned into roll, pitch, yaw at the end, in
+    one vectorised call."""
 
     def __init__(self, world: DoughTableWorld, rate_hz: float) -> None:
         self._every = max(1, round(1.0 / (rate_hz * world.dt)))
         self._k = 0
         self._rows: list[list[float]] = []
+        self._rotations: list[np.ndarray] = []
 
     def tick(self, world: DoughTableWorld) -> None:
         self._k += 1
@@ -319,10 +312,11 @@ class _Recorder:
         obs = world.observe()
         s = obs.arm
         pose = s.tool_pose
-        self._rows.append([obs.t, *pose[:3, 3], *rpy(pose[:3, :3]), *s.wrench])
+        self._rows.append([obs.t, *pose[:3, 3], *s.wrench])
+        self._rotations.append(pose[:3, :3].copy())
 
     def table(self) -> tuple[np.ndarray, np.ndarray]:
         rows = np.asarray(self._rows, dtype=float)
-        data = rows[:, 1:].copy()
-        data[:, 3:6] = np.unwrap(data[:, 3:6], axis=0)   # continuous angles (no +-pi jumps)
+        angles = np.unwrap(matrix_to_rpy(np.asarray(self._rotations)), axis=0)  # no +-pi jumps
+        data = np.column_stack([rows[:, 1:4], angles, rows[:, 4:]])
         return rows[:, 0], data
