@@ -312,7 +312,7 @@ def _demo_record(args: argparse.Namespace) -> int:
 
 
 def _demo_import(args: argparse.Namespace) -> int:
-    from knowexec.knowledge.demonstrations import import_recording, write_demonstration
+    from knowexec.knowledge.demos import import_recording, write_demonstration
 
     demo = import_recording(args.path, rate_hz=args.rate)
     print(f"{args.path}: ok, {demo.n_samples} samples over {demo.duration:.2f} s at {demo.rate_hz:g} Hz, "
@@ -328,7 +328,7 @@ def _demo_import(args: argparse.Namespace) -> int:
 
 def _demo_plot(args: argparse.Namespace) -> int:
     from knowexec.executive.demos import plot_demonstration
-    from knowexec.knowledge.demonstrations import read_demonstration
+    from knowexec.knowledge.demos import read_demonstration
 
     demo = read_demonstration(args.folder, load_images=True)
     for path in plot_demonstration(args.folder, demo):

@@ -19,7 +19,7 @@ import numpy as np
 
 from knowexec.executive.errors import SetupError
 from knowexec.executive.worlds import WorldSetupError, dough_params
-from knowexec.knowledge.demonstrations import (
+from knowexec.knowledge.demos import (
     DemoImage,
     Demonstration,
     PhaseLabel,
@@ -115,8 +115,8 @@ def record_demonstrations(task: str, n: int, out: Path, *, dough: ObjectSpec | N
 def plot_demonstration(folder: Path, demo: Demonstration, labels: list[PhaseLabel] | None = None,
                        rec: TeacherRecording | None = None) -> list[Path]:
     """``plots/recording.png`` (Figure 2.3) and ``plots/dough_evolution.png`` (Figure 2.1)."""
-    from knowexec.executive.demo_plots import plot_dough_evolution, plot_recording
-    from knowexec.knowledge.demonstrations import DemonstrationError
+    from knowexec.knowledge.demos import DemonstrationError
+    from knowexec.knowledge.demos.plots import plot_dough_evolution, plot_recording
     from knowexec.world.perception import PerceptionError, detect_dough
 
     if labels is None:

@@ -4,8 +4,8 @@ import pytest
 
 from knowexec.executive.cli import main
 from knowexec.executive.demos import DemoSetupError, record_demonstrations
-from knowexec.knowledge.demonstrations import (CHANNELS, list_demonstrations, read_demonstration,
-                                      read_ground_truth)
+from knowexec.knowledge.demos import (CHANNELS, list_demonstrations, read_demonstration,
+                                     read_ground_truth)
 from knowexec.knowledge.loader import load_spec_file
 from knowexec.world.teacher import TeacherParams
 

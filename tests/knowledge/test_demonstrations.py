@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import knowexec.knowledge.demonstrations as dm
-from knowexec.knowledge.demonstrations import (
+import knowexec.knowledge.demos.folder as dm
+from knowexec.knowledge.demos import (
     CHANNELS,
     COLUMNS,
     UNITS,

@@ -1,4 +1,5 @@
-"""PNG plots of a demonstration, the counterparts of the seed's Figures 2.3 and 2.1.
+"""PNG plots of a demonstration, the counterparts of the seed's Figures 2.3 and 2.1
+(matplotlib, imported with this module only: ``knowexec.knowledge.demos`` does not load it).
 
 ``recording.png`` (Figure 2.3): the end effector's x, y, z, its roll, pitch, yaw, the
 sensed forces and torques over time, and below them the top-camera images of the dough
@@ -17,7 +18,8 @@ matplotlib.use("Agg")  # files only; no screen needed
 import matplotlib.pyplot as plt
 import numpy as np
 
-from knowexec.knowledge.demonstrations import Demonstration, PhaseLabel
+from .demonstration import Demonstration
+from .format import PhaseLabel
 
 _ROWS = (
     ("position (m)", ("x", "y", "z")),
