@@ -25,6 +25,9 @@ import numpy as np
 from knowexec.executive.runner import RunOptions, run_task
 from knowexec.knowledge.loader import load_spec_file
 from knowexec.knowledge.spec import Condition, FrictionSpec
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 SHIPPED = Path(__file__).resolve().parents[1] / "knowledge" / "shipped" / "drawer"
 LOADS = (0.0, 2.5, 5.0)
@@ -38,8 +41,8 @@ CONTROLLERS = {"Case I": "I", "Case II": "II", "PD only": "pd"}
 
 def scenario(load: float, friction: FrictionSpec, case: str, duration: float, deadband: float = 0.0):
     """The shipped drawer_opening task and drawer with this load, friction and controller."""
-    (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml")
-    (drawer,) = load_spec_file(SHIPPED / "drawer.yaml")
+    (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml", VOCAB)
+    (drawer,) = load_spec_file(SHIPPED / "drawer.yaml", VOCAB)
     drawer = dataclasses.replace(drawer, load=load, friction=friction)
     seg = task.segments[0]
     seg = dataclasses.replace(seg, stop=Condition("elapsed", {"seconds": duration}), abort=None,

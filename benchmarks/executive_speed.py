@@ -22,13 +22,16 @@ from knowexec.executive.runner import RunOptions, run_task
 from knowexec.executive.worlds import build_world
 from knowexec.knowledge.loader import load_spec_file
 from knowexec.knowledge.spec import Condition
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 SHIPPED = Path(__file__).resolve().parents[1] / "knowledge" / "shipped" / "drawer"
 
 
 def shipped(seconds: float):
-    (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml")
-    (drawer,) = load_spec_file(SHIPPED / "drawer.yaml")
+    (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml", VOCAB)
+    (drawer,) = load_spec_file(SHIPPED / "drawer.yaml", VOCAB)
     seg = task.segments[0]
     # the shipped stop and abort stay, and are evaluated every tick; "any" with a long
     # elapsed makes every run last exactly `seconds` so the two loops do the same work

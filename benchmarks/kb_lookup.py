@@ -23,13 +23,16 @@ from rdflib import URIRef
 from knowexec.knowledge import queries as Q
 from knowexec.knowledge.rdf import task_segment_iri
 from knowexec.knowledge.store import SHIPPED_DIR, KnowledgeBase, OxigraphBackend, RdflibMemoryBackend
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 
 def make_specs(folder: Path, triples: int) -> list[Path]:
     """The shipped specs plus copies of drawer_opening until the store holds ~``triples``."""
     files = sorted(SHIPPED_DIR.rglob("*.yaml"))
     template = (SHIPPED_DIR / "drawer" / "drawer_opening.yaml").read_text()
-    probe = KnowledgeBase(OxigraphBackend(None))
+    probe = KnowledgeBase(OxigraphBackend(None), VOCAB)
     probe.load(files)
     base = _count(probe)
     probe.load([_copy(folder, template, 0)])
@@ -67,9 +70,9 @@ def main(argv=None) -> int:
     segment = task_segment_iri("drawer_opening", 1.0)
     with tempfile.TemporaryDirectory() as tmp:
         files = make_specs(Path(tmp), args.triples)
-        stores = {"Oxigraph (embedded, on disk)": KnowledgeBase(OxigraphBackend(Path(tmp) / "kb")),
-                  "Oxigraph (in memory)": KnowledgeBase(OxigraphBackend(None)),
-                  "rdflib Dataset (in memory)": KnowledgeBase(RdflibMemoryBackend())}
+        stores = {"Oxigraph (embedded, on disk)": KnowledgeBase(OxigraphBackend(Path(tmp) / "kb"), VOCAB),
+                  "Oxigraph (in memory)": KnowledgeBase(OxigraphBackend(None), VOCAB),
+                  "rdflib Dataset (in memory)": KnowledgeBase(RdflibMemoryBackend(), VOCAB)}
         for kb in stores.values():
             kb.load(files)
         n = _count(stores["Oxigraph (in memory)"])

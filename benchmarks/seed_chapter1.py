@@ -25,13 +25,16 @@ import numpy as np
 
 from knowexec.executive.runner import RunOptions, run_task
 from knowexec.knowledge.loader import load_spec_file
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 SHIPPED = Path(__file__).resolve().parents[1] / "knowledge" / "shipped" / "drawer"
 
 
 def run(task_name: str, object_name: str, seed: int, load: float | None = None):
-    (task,) = load_spec_file(SHIPPED / f"{task_name}.yaml")
-    (obj,) = load_spec_file(SHIPPED / f"{object_name}.yaml")
+    (task,) = load_spec_file(SHIPPED / f"{task_name}.yaml", VOCAB)
+    (obj,) = load_spec_file(SHIPPED / f"{object_name}.yaml", VOCAB)
     if load is not None:
         obj = dataclasses.replace(obj, load=load)
     result = run_task(task, {object_name: obj}, RunOptions(seed=seed))

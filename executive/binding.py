@@ -1,28 +1,28 @@
-"""From a resolved segment spec to the primitive that runs it (the executive's one factory).
+"""From a segment spec to the primitive that runs it: the executive's one factory.
 
-A primitive never reads the knowledge base: this module hands it plain arguments
-derived from the segment spec (attractor, parameters) and its object (frame, kind).
+``bind_segment`` looks the primitive up in the vocabulary by name, types the segment's
+``parameters:`` with the primitive's own ``Parameters`` dataclass, resolves the segment
+(the attractor in the world frame, the object's frame and kind) and lets the primitive
+build itself (``from_segment``). Around it go the task's safety envelope (``Guard``) and,
+when the robot takes other commands than the primitive gives, the adapter the vocabulary's
+table names for the pair. A primitive never reads the knowledge base: it sees only the
+``ResolvedSegment`` handed to it here.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from knowexec.executive.errors import SetupError
-from knowexec.knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
-from knowexec.primitives.adaptive_force import AdaptiveGains, SlideForcePrimitive
-from knowexec.primitives.base import Primitive
-from knowexec.primitives.force_relay import ForceThroughImpedance
-from knowexec.primitives.registry import PRIMITIVES
-from knowexec.transforms import is_identity_rotation
+from knowexec.knowledge.spec import Limits, ObjectSpec, SegmentSpec, TaskSpec
+from knowexec.primitives.base import ParameterError, ResolvedSegment, parameters_from
+
+from .envelope import Guard
+from .errors import SetupError
 
 #: The primitive a segment gets when its spec names none, by its first model's type.
 DEFAULT_PRIMITIVE_BY_MODELTYPE = {"CDS": "cds_motion", "GMR": "cds_motion"}
-
-_GAIN_FIELDS = tuple(f.name for f in fields(AdaptiveGains))
-_SLIDE_PARAMETERS = ("case", "lqr", "pd", *_GAIN_FIELDS)
 
 
 class BindingError(SetupError):
@@ -32,8 +32,12 @@ class BindingError(SetupError):
 @dataclass
 class Binding:
     name: str                        # the primitive's name
-    primitive: Primitive
+    primitive: Any                   # what runs: adapter(guard(primitive)), each a primitive
+    bare: Any                        # the primitive itself
+    guard: Guard | None              # the safety envelope around it (None without limits)
     attractor_position: np.ndarray   # (3,) the attractor in the world frame
+    signals: tuple[str, ...]         # the primitive's internals (trace columns)
+    plot_panels: tuple[Any, ...]
 
 
 def primitive_name(segment: SegmentSpec) -> str:
@@ -51,49 +55,47 @@ def attractor_in_world(segment: SegmentSpec, obj: ObjectSpec) -> np.ndarray:
     return np.asarray(obj.pose, dtype=float) @ np.asarray(segment.attractor, dtype=float)
 
 
-def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, ObjectSpec], world) -> Binding:
+def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, ObjectSpec], world: Any,
+                 vocabulary: Any, limits: Limits | None = None) -> Binding:
+    """The primitive for ``segment`` in ``world``, inside ``limits``; BindingError with a fix."""
     where = f"task {task.task}, segment {segment.id:g}"
     if segment.object not in objects:
         raise BindingError(f"{where}: object {segment.object!r} is not in the knowledge base; load its spec")
     obj = objects[segment.object]
     name = primitive_name(segment)
-    attractor = attractor_in_world(segment, obj)
-    cls = PRIMITIVES.get(name)
-    if cls is not None and issubclass(cls, SlideForcePrimitive):
-        primitive = _slide_primitive(cls, segment, obj, where)
-        if task.robot == "lwr":   # the same primitive on the arm: its force through impedance
-            primitive = ForceThroughImpedance(primitive, np.asarray(obj.pose, dtype=float)[:3, 0])
-    else:
-        known = ", ".join(sorted(PRIMITIVES))
+    cls = vocabulary.primitives.get(name)
+    if cls is None:
+        known = ", ".join(sorted(vocabulary.primitives))
         raise BindingError(f"{where}: primitive {name!r} is not available in this version of knowexec "
                            f"(available: {known}); set the segment's 'primitive:' field")
-    return Binding(name, primitive, attractor[:3, 3].copy())
-
-
-def _slide_primitive(cls: type[SlideForcePrimitive], segment: SegmentSpec, obj: ObjectSpec,
-                     where: str) -> Primitive:
-    name = cls.name
-    if obj.kind not in ("drawer", "tray"):
-        raise BindingError(f"{where}: {name} acts on a drawer or tray; object {obj.object} is a {obj.kind}")
-    params: dict[str, Any] = dict(segment.parameters)
-    unknown = sorted(set(params) - set(_SLIDE_PARAMETERS))
-    if unknown:
-        raise BindingError(f"{where}: unknown parameter(s) {', '.join(unknown)} for {name} "
-                           f"(known: {', '.join(_SLIDE_PARAMETERS)})")
-    rotation = segment.attractor[:3, :3]
-    if not is_identity_rotation(rotation):
-        raise BindingError(f"{where}: {name} moves along the slide only; its attractor's rotation must be "
-                           "the identity (the end effector is attached rigidly to the handle)")
-    offset = segment.attractor[:3, 3]
-    if abs(offset[1]) > 1e-9 or abs(offset[2]) > 1e-9:
-        raise BindingError(f"{where}: {name} moves along the slide's x axis; the attractor's y and z "
-                           f"translations must be 0, got {offset[1]:g}, {offset[2]:g}")
-    gains = {k: params.pop(k) for k in _GAIN_FIELDS if k in params}
-    pose = np.asarray(obj.pose, dtype=float)
+    if cls.object_kinds is not None and obj.kind not in cls.object_kinds:
+        raise BindingError(f"{where}: {name} acts on a {' or '.join(cls.object_kinds)}; "
+                           f"object {obj.object} is a {obj.kind}")
     try:
-        return cls(
-            axis=pose[:3, 0], origin=pose[:3, 3], goal=float(offset[0]),
-            case=str(params.get("case", "I")), gains=gains or None,
-            lqr=params.get("lqr"), pd=params.get("pd"))
+        parameters = parameters_from(cls.Parameters, segment.parameters)
+    except ParameterError as exc:
+        raise BindingError(f"{where}: {name}: {exc}") from None
+    attractor = attractor_in_world(segment, obj)
+    resolved = ResolvedSegment(
+        id=segment.id, attractor=attractor, attractor_local=np.asarray(segment.attractor, dtype=float),
+        threshold=segment.threshold, object_name=obj.object, object_kind=obj.kind,
+        object_pose=np.asarray(obj.pose, dtype=float), parameters=parameters, models=segment.model)
+    try:
+        bare = cls.from_segment(resolved)
     except (TypeError, ValueError) as exc:
-        raise BindingError(f"{where}: parameters: {exc}") from None
+        raise BindingError(f"{where}: {name}: {exc}") from None
+    guard = Guard(bare, limits, where) if limits is not None else None
+    inner = guard or bare
+    driven = inner
+    if cls.output != world.command_interface:
+        factory = vocabulary.adapters.get((cls.output, world.command_interface))
+        if factory is None:
+            raise BindingError(f"{where}: {name} commands {cls.output}, robot {world.robot} takes "
+                               f"{world.command_interface}, and no adapter joins the two "
+                               f"(adapters: {', '.join(f'{a} -> {b}' for a, b in vocabulary.adapters) or 'none'})")
+        try:
+            driven = factory(inner, bare)
+        except (TypeError, ValueError) as exc:
+            raise BindingError(f"{where}: {name} on robot {world.robot}: {exc}") from None
+    return Binding(name, driven, bare, guard, attractor[:3, 3].copy(), tuple(cls.signals),
+                   tuple(cls.plot_panels))

@@ -23,6 +23,9 @@ _KB_HELP = ("knowledge base: a folder for the embedded Oxigraph store, ':memory:
 def _parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--kb", metavar="PATH|URL", default=argparse.SUPPRESS, help=_KB_HELP)
+    common.add_argument("--plugin", metavar="MODULE|FILE.py", action="append", default=argparse.SUPPRESS,
+                        help="a plugin adding condition kinds, primitives, scenes or robots (its "
+                             "register(vocabulary)); repeatable; also $KNOWEXEC_PLUGINS (comma-separated)")
 
     p = argparse.ArgumentParser(
         prog="knowexec", parents=[common],
@@ -114,10 +117,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from knowexec.executive.errors import SetupError
+
     args = _parser().parse_args(argv)
     try:
         return _dispatch(args)
-    except (SpecError, KnowledgeError) as exc:
+    except (SpecError, KnowledgeError, SetupError) as exc:
         print(f"knowexec: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # e.g. `knowexec kb export | head`
@@ -127,10 +132,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_TASK_FAILED
 
 
+def _vocabulary(args: argparse.Namespace):
+    """The built-in vocabulary with the plugins of $KNOWEXEC_PLUGINS and --plugin."""
+    import os
+
+    from knowexec.executive.vocabulary import default_vocabulary, plugins_from_env
+
+    if not hasattr(args, "vocabulary"):
+        args.vocabulary = default_vocabulary([*plugins_from_env(dict(os.environ)), *getattr(args, "plugin", [])])
+    return args.vocabulary
+
+
 def _open_kb(args: argparse.Namespace):
     from knowexec.knowledge.store import KnowledgeBase
 
-    kb = KnowledgeBase.open(getattr(args, "kb", None))
+    kb = KnowledgeBase.open(getattr(args, "kb", None), _vocabulary(args))
     kb.ensure_shipped()
     return kb
 
@@ -143,8 +159,9 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.kb_command == "validate":
         from knowexec.knowledge.loader import load_spec_file
 
+        vocabulary = _vocabulary(args)
         for path in args.paths:
-            specs = load_spec_file(path)
+            specs = load_spec_file(path, vocabulary)
             print(f"{path}: ok ({', '.join(_describe(s) for s in specs)})")
         return EXIT_OK
     kb = _open_kb(args)
@@ -188,11 +205,11 @@ def _kb_list(kb, args) -> int:
 
 
 def _kb_show(kb, args) -> int:
-    from knowexec.executive.plan import plan_tree
+    from knowexec.executive.tree import build_tree, render
     from knowexec.knowledge.loader import dump_spec_yaml
 
     task = kb.task(args.task)
-    print(plan_tree(task))
+    print(render(build_tree(task), task))
     print()
     print(dump_spec_yaml(task), end="")
     return EXIT_OK
@@ -248,7 +265,7 @@ def _run(args: argparse.Namespace) -> int:
         options = RunOptions(seed=args.seed, progress=Progress(enabled=not args.quiet))
         started = datetime.now(timezone.utc)
         try:
-            result = run_task(task, objects, options)
+            result = run_task(task, objects, options, vocabulary=_vocabulary(args))
         except SetupError as exc:
             print(f"knowexec: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
@@ -273,7 +290,7 @@ def _demo_record(args: argparse.Namespace) -> int:
     out = args.out or Path("demos") / args.task
     kb = _open_kb(args)
     try:
-        object_name = DEMONSTRABLE.get(args.task)
+        object_name = DEMONSTRABLE[args.task][1] if args.task in DEMONSTRABLE else None
         dough = kb.object(object_name) if object_name and object_name in {o["object"] for o in kb.objects()} else None
     finally:
         kb.close()
@@ -294,7 +311,8 @@ def _demo_record(args: argparse.Namespace) -> int:
     teacher = replace(TeacherParams(), **{k: v for k, v in flags.items() if v is not None})
     try:
         results = record_demonstrations(args.task, args.n, out, dough=dough, seed=args.seed, teacher=teacher,
-                                        plots=not args.no_plots, overwrite=args.overwrite, say=say)
+                                        plots=not args.no_plots, overwrite=args.overwrite, say=say,
+                                        vocabulary=_vocabulary(args))
     except SetupError as exc:
         print(f"knowexec: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

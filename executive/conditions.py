@@ -1,36 +1,32 @@
 """Stop conditions: data from the knowledge base, compiled once per segment, checked every tick.
 
-A ``Condition`` (``knowledge.spec``) is resolved against the segment that starts
-(its attractor in the world frame, its threshold, the object frames) into a
-``Check``: a small object whose ``__call__(obs, signals)`` answers "does it hold now?"
-in a few microseconds. ``signals`` are the primitive's internals of the last tick
-(e.g. a grasp's log-likelihood), so conditions can watch what a controller estimates.
+Each kind is declared once, here: its name, its typed arguments and its compile function
+(``ConditionKind``; the knowledge base derives the JSON schema, the RDF class and the
+ontology terms from the same declaration). ``BUILTIN`` lists the kinds knowexec ships;
+a plugin adds its own to a ``Vocabulary`` (``executive.vocabulary``).
 
-Semantics (documented in the README's spec reference):
-- ``attractor_reached``: end-effector distance to the attractor position <= threshold.
-- ``force_above`` / ``force_below``: the sensed force component along ``axis``
-  (x|y|z, or ``norm``) in ``frame`` (``world`` or an object's name) is above/below ``value``.
-- ``position_past``: the end-effector coordinate along ``axis`` of ``object``'s frame
-  (default world) has crossed ``value`` in the direction it lay from the start.
-- ``speed_below``: end-effector speed below ``value`` held for ``for`` seconds (default 0).
-- ``elapsed``: at least ``seconds`` since the segment (or task) started.
-- ``area_at_least``: the object's reported area is at least ``value`` (m^2).
-- ``stable_below``: the primitive's ``log_likelihood`` signal below the given value,
-  held for ``for`` seconds (a grasp predicted unstable).
-- ``all`` / ``any``: every / some child holds (all children are evaluated every tick,
-  so held-for timers stay correct).
+A ``Condition`` (``knowledge.spec``) is resolved against the segment that starts (its
+attractor in the world frame, its threshold, the object frames, what the world senses and
+what the primitive reports) into a ``Check``: ``check(obs, signals, command)`` answers
+"does it hold now?" in a few microseconds. ``signals`` are the primitive's internals of
+the last tick (e.g. a grasp's log-likelihood); ``command`` is the primitive's last command
+as it asked for it, before the safety envelope saturated it (None before the first one).
+``all`` / ``any`` evaluate every child every tick, so held-for timers stay right.
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Mapping
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
-from knowexec.executive.errors import SetupError
 from knowexec.knowledge.spec import Condition
-from knowexec.world.interface import Observation
+from knowexec.knowledge.vocabulary import COMBINATORS, Arg, ArgType, ConditionKind, choice, name, number
+
+from .errors import SetupError
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -41,14 +37,16 @@ class ConditionError(SetupError):
 
 @dataclass(frozen=True)
 class ConditionContext:
-    """What a condition is resolved against when its segment starts."""
+    """What a condition is resolved against when its segment (or plan node) starts."""
 
-    t_start: float                   # s, when the segment (or task) started
-    attractor_position: np.ndarray | None  # (3,) the segment's attractor (world); None for a task
+    t_start: float                   # s, when the segment (or node) started
+    attractor_position: np.ndarray | None  # (3,) the segment's attractor (world); None outside a segment
     threshold: float                 # the segment's reaching threshold (m)
     object_poses: Mapping[str, np.ndarray]  # 4x4 world poses of the known objects
     start_position: np.ndarray       # (3,) end-effector position when the segment starts
-    where: str = "condition"         # for messages: e.g. "task drawer_opening, segment 1.0, stop"
+    where: str = "condition"         # for messages: e.g. "task drawer_opening, segment 1, stop"
+    senses: frozenset[str] | None = None   # what the world senses (World.senses); None: unchecked
+    signals: frozenset[str] | None = None  # what the primitive reports; None: unchecked
 
 
 class Check:
@@ -56,12 +54,153 @@ class Check:
 
     text: str = ""
 
-    def __call__(self, obs: Observation, signals: Mapping[str, float]) -> bool:  # pragma: no cover
+    def __call__(self, obs: Any, signals: Mapping[str, float], command: Any = None) -> bool:  # pragma: no cover
         raise NotImplementedError
 
     def describe(self) -> str:
         return self.text
 
+
+class _HeldFor(Check):
+    """Holds once ``predicate`` has been true for ``duration`` seconds without a break."""
+
+    def __init__(self, predicate: Callable[..., bool], duration: float, text: str):
+        self.predicate, self.duration, self.text = predicate, duration, text
+        self.since: float | None = None
+
+    def __call__(self, obs, signals, command=None):
+        if not self.predicate(obs, signals, command):
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = obs.t
+        return obs.t - self.since >= self.duration - 1e-12
+
+
+class _Combine(Check):
+    def __init__(self, children: list[Check], every: bool):
+        self.children, self.every = children, every
+        joiner = " and " if every else " or "
+        self.text = "(" + joiner.join(c.describe() for c in children) + ")"
+
+    def __call__(self, obs, signals, command=None):
+        results = [c(obs, signals, command) for c in self.children]  # evaluate all: timers stay right
+        return all(results) if self.every else any(results)
+
+
+# ----------------------------------------------------------------------------- compiling
+
+@dataclass(frozen=True)
+class Args:
+    """A condition's arguments with the declared defaults filled in, checked against their types."""
+
+    values: Mapping[str, Any]
+    kind: str
+    ctx: ConditionContext
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def error(self, message: str) -> ConditionError:
+        return ConditionError(f"{self.ctx.where}: {self.kind}: {message}")
+
+    def frame_pose(self, key: str) -> np.ndarray | None:
+        """The 4x4 pose of the object named by argument ``key`` (None for the world frame)."""
+        frame = self.values[key]
+        if frame in (None, "world"):
+            return None
+        if frame not in self.ctx.object_poses:
+            known = ", ".join(["world", *self.ctx.object_poses])
+            raise ConditionError(f"{self.ctx.where}: {self.kind}.{key} names {frame!r}, which is not an "
+                                 f"object of this task (known frames: {known})")
+        return np.asarray(self.ctx.object_poses[frame], dtype=float)
+
+
+def _problem(value: Any, t: ArgType) -> str | None:
+    """Why ``value`` is not of type ``t`` (None if it is); the schema fragment says what it must be."""
+    s = t.schema
+    if s.get("type") == "number":
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return f"must be a number ({t.text})"
+        if "minimum" in s and value < s["minimum"] or "exclusiveMinimum" in s and value <= s["exclusiveMinimum"]:
+            return f"must be {t.text}"
+    elif "enum" in s:
+        if value not in s["enum"]:
+            return f"must be {t.text}"
+    elif s.get("type") == "string":
+        if not isinstance(value, str) or not value:
+            return f"must be {t.text}"
+    return None
+
+
+def _resolve_args(kind: ConditionKind, cond: Condition, ctx: ConditionContext) -> Args:
+    given = dict(cond.args)
+    known = [a.name for a in kind.args]
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise ConditionError(f"{ctx.where}: {kind.name} has no argument(s) {', '.join(unknown)} "
+                             f"(its arguments: {', '.join(known) or 'none'})")
+    values: dict[str, Any] = {}
+    for a in kind.args:
+        if a.name not in given:
+            if a.required:
+                raise ConditionError(f"{ctx.where}: {kind.name}.{a.name} is required ({a.type.text})")
+            values[a.name] = a.default
+            continue
+        problem = _problem(given[a.name], a.type)
+        if problem:
+            raise ConditionError(f"{ctx.where}: {kind.name}.{a.name} {problem}, got {given[a.name]!r}")
+        values[a.name] = given[a.name]
+    return Args(values, kind.name, ctx)
+
+
+def compile_condition(cond: Condition, ctx: ConditionContext,
+                      kinds: Mapping[str, ConditionKind] | None = None) -> Check:
+    """Resolve ``cond`` against the segment that starts; raises ConditionError with a fix.
+    ``kinds``: the condition kinds of the vocabulary (default: the built-in ones)."""
+    kinds = BUILTIN if kinds is None else kinds
+    if cond.kind in COMBINATORS:
+        if not cond.children:
+            raise ConditionError(f"{ctx.where}: '{cond.kind}' needs a non-empty list of conditions")
+        return _Combine([compile_condition(c, ctx, kinds) for c in cond.children], every=cond.kind == "all")
+    kind = kinds.get(cond.kind)
+    if kind is None:
+        raise ConditionError(f"{ctx.where}: unknown condition {cond.kind!r} "
+                             f"(known: {', '.join([*kinds, *COMBINATORS])})")
+    return kind.compile(_resolve_args(kind, cond, ctx))
+
+
+def default_stop() -> Condition:
+    """The segment stop when the spec gives none: the attractor within the segment's threshold."""
+    return Condition("attractor_reached")
+
+
+def describe_condition(cond: Condition | None, default: str = "") -> str:
+    """One line for a condition, in the spec's own terms (for ``kb show``)."""
+    if cond is None:
+        return default
+    if cond.kind in COMBINATORS:
+        joiner = " and " if cond.kind == "all" else " or "
+        return "(" + joiner.join(describe_condition(c) for c in cond.children) + ")"
+    args = ", ".join(f"{k}={v}" for k, v in cond.args.items())
+    return f"{cond.kind}({args})"
+
+
+def _needs_sense(args: Args, sense: str, what: str) -> None:
+    senses = args.ctx.senses
+    if senses is not None and sense not in senses:
+        raise args.error(f"it watches {what}, but this world does not sense {sense} "
+                         f"(it senses: {', '.join(sorted(senses)) or 'nothing'})")
+
+
+def _needs_signal(args: Args, signal: str, what: str) -> None:
+    signals = args.ctx.signals
+    if signals is not None and signal not in signals:
+        raise args.error(f"it watches {what}, but this segment's primitive reports no {signal!r} "
+                         f"(it reports: {', '.join(sorted(signals)) or 'nothing'})")
+
+
+# ----------------------------------------------------------------------------- the kinds
 
 class _AttractorReached(Check):
     def __init__(self, target: np.ndarray, threshold: float):
@@ -69,20 +208,52 @@ class _AttractorReached(Check):
         self.threshold = threshold
         self.text = f"attractor within {threshold:g} m"
 
-    def __call__(self, obs, signals):
+    def __call__(self, obs, signals, command=None):
         p = obs.position
         return math.dist((p[0], p[1], p[2]), (self.tx, self.ty, self.tz)) <= self.threshold
 
 
+def _attractor_reached(args: Args) -> Check:
+    ctx = args.ctx
+    if ctx.attractor_position is None:
+        raise ConditionError(f"{ctx.where}: attractor_reached needs a segment's attractor; a task's stop "
+                             "may watch positions, forces, areas or time instead (e.g. position_past)")
+    threshold = ctx.threshold if args["threshold"] is None else float(args["threshold"])
+    return _AttractorReached(ctx.attractor_position, threshold)
+
+
 class _ForceCompare(Check):
-    def __init__(self, rotation: np.ndarray | None, axis: int | None, value: float, above: bool, text: str):
-        self.rotation_t = None if rotation is None else rotation.T.copy()  # world -> frame
+    """The sensed force, in a fixed frame (``rotation_t``: world -> frame) or the tool's."""
+
+    def __init__(self, rotation_t: np.ndarray | None, tool: bool, axis: int | None, value: float,
+                 above: bool, text: str):
+        self.rotation_t, self.tool = rotation_t, tool
         self.axis, self.value, self.above, self.text = axis, value, above, text
 
-    def __call__(self, obs, signals):
-        f = obs.force if self.rotation_t is None else self.rotation_t @ obs.force
+    def _force(self, obs, command):
+        return obs.force
+
+    def __call__(self, obs, signals, command=None):
+        f = self._force(obs, command)
+        if self.tool and obs.orientation is not None:
+            f = obs.orientation.T @ f
+        elif self.rotation_t is not None:
+            f = self.rotation_t @ f
         component = math.hypot(f[0], f[1], f[2]) if self.axis is None else f[self.axis]
         return component > self.value if self.above else component < self.value
+
+
+def _force_compare(above: bool) -> Callable[[Args], Check]:
+    def compile_force(args: Args) -> Check:
+        axis_name = args["axis"]
+        axis = None if axis_name == "norm" else _AXES[axis_name]
+        value = float(args["value"])
+        tool = args["frame"] == "tool"   # the TCP frame: the world's for a bare end effector
+        pose = None if tool else args.frame_pose("frame")
+        rotation_t = None if pose is None else pose[:3, :3].T.copy()
+        text = f"force {axis_name} {'>' if above else '<'} {value:g} N"
+        return _ForceCompare(rotation_t, tool, axis, value, above, text)
+    return compile_force
 
 
 class _PositionPast(Check):
@@ -97,25 +268,27 @@ class _PositionPast(Check):
         d = self.direction
         return d[0] * p[0] + d[1] * p[1] + d[2] * p[2] - self.offset
 
-    def __call__(self, obs, signals):
+    def __call__(self, obs, signals, command=None):
         c = self._coordinate(obs.position)
         return c >= self.value if self.increasing else c <= self.value
 
 
-class _HeldFor(Check):
-    """Holds once ``predicate`` has been true for ``duration`` seconds without a break."""
+def _position_past(args: Args) -> Check:
+    pose = args.frame_pose("object")
+    value = float(args["value"])
+    frame = args["object"] or "world"
+    return _PositionPast(np.eye(4) if pose is None else pose, _AXES[args["axis"]], value,
+                         args.ctx.start_position, f"position {args['axis']} in {frame} past {value:g} m")
 
-    def __init__(self, predicate, duration: float, text: str):
-        self.predicate, self.duration, self.text = predicate, duration, text
-        self.since: float | None = None
 
-    def __call__(self, obs, signals):
-        if not self.predicate(obs, signals):
-            self.since = None
-            return False
-        if self.since is None:
-            self.since = obs.t
-        return obs.t - self.since >= self.duration - 1e-12
+def _speed_below(args: Args) -> Check:
+    value, duration = float(args["value"]), float(args["for"])
+
+    def slow(obs, signals, command, v=value):
+        u = obs.velocity
+        return math.hypot(u[0], u[1], u[2]) < v
+
+    return _HeldFor(slow, duration, f"speed < {value:g} m/s for {duration:g} s")
 
 
 class _Elapsed(Check):
@@ -123,8 +296,12 @@ class _Elapsed(Check):
         self.t_end = t_start + seconds
         self.text = f"{seconds:g} s elapsed"
 
-    def __call__(self, obs, signals):
+    def __call__(self, obs, signals, command=None):
         return obs.t >= self.t_end - 1e-12
+
+
+def _elapsed(args: Args) -> Check:
+    return _Elapsed(args.ctx.t_start, float(args["seconds"]))
 
 
 class _AreaAtLeast(Check):
@@ -132,7 +309,7 @@ class _AreaAtLeast(Check):
         self.obj, self.value, self.where = obj, value, where
         self.text = f"area of {obj} >= {value:g} m^2"
 
-    def __call__(self, obs, signals):
+    def __call__(self, obs, signals, command=None):
         state = obs.objects.get(self.obj)
         if state is None or state.area is None:
             raise ConditionError(
@@ -141,110 +318,56 @@ class _AreaAtLeast(Check):
         return state.area >= self.value
 
 
-class _Combine(Check):
-    def __init__(self, children: list[Check], every: bool):
-        self.children, self.every = children, every
-        joiner = " and " if every else " or "
-        self.text = "(" + joiner.join(c.describe() for c in children) + ")"
-
-    def __call__(self, obs, signals):
-        results = [c(obs, signals) for c in self.children]  # evaluate all: timers stay right
-        return all(results) if self.every else any(results)
+def _area_at_least(args: Args) -> Check:
+    obj = args["object"]
+    _needs_sense(args, "area", f"the area of {obj!r}")
+    return _AreaAtLeast(obj, float(args["value"]), args.ctx.where)
 
 
-def _number(cond: Condition, key: str, ctx: ConditionContext, default: float | None = None) -> float:
-    value = cond.args.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConditionError(f"{ctx.where}: {cond.kind}.{key} must be a number, got {value!r}")
-    return float(value)
+def _stable_below(args: Args) -> Check:
+    value, duration, where = float(args["log_likelihood"]), float(args["for"]), args.ctx.where
+    _needs_signal(args, "log_likelihood", "a grasp-stability estimate")
+
+    def unstable(obs, signals, command, v=value):
+        if "log_likelihood" not in signals:
+            raise ConditionError(f"{where}: stable_below watches a grasp-stability estimate, but this "
+                                 "segment's primitive reports no 'log_likelihood'")
+        return signals["log_likelihood"] < v
+
+    return _HeldFor(unstable, duration, f"grasp log-likelihood < {value:g} for {duration:g} s")
 
 
-def _axis(cond: Condition, ctx: ConditionContext, allow_norm: bool) -> int | None:
-    axis = str(cond.args.get("axis", "norm" if allow_norm else "x"))
-    if allow_norm and axis == "norm":
-        return None
-    if axis not in _AXES:
-        choices = "x, y, z" + (" or norm" if allow_norm else "")
-        raise ConditionError(f"{ctx.where}: {cond.kind}.axis must be {choices}, got {axis!r}")
-    return _AXES[axis]
+_AXIS = choice("x", "y", "z", text="an axis: x, y or z")
+_FORCE_ARGS = (
+    Arg("axis", choice("x", "y", "z", "norm", text="an axis: x, y, z or norm"), required=True),
+    Arg("value", number("a force (N)"), required=True),
+    Arg("frame", name("a frame name (world, tool, or an object of the task)"), default="world"),
+)
+_DURATION = number("a duration >= 0 (s)", minimum=0)
 
-
-def _frame_pose(name: str | None, ctx: ConditionContext, cond: Condition, key: str) -> np.ndarray | None:
-    if name in (None, "world"):
-        return None
-    if name not in ctx.object_poses:
-        known = ", ".join(["world", *ctx.object_poses]) or "world"
-        raise ConditionError(
-            f"{ctx.where}: {cond.kind}.{key} names {name!r}, which is not an object of this task "
-            f"(known frames: {known})")
-    return np.asarray(ctx.object_poses[name], dtype=float)
-
-
-def compile_condition(cond: Condition, ctx: ConditionContext) -> Check:
-    """Resolve ``cond`` against the segment that starts; raises ConditionError with a fix."""
-    kind = cond.kind
-    if kind in ("all", "any"):
-        if not cond.children:
-            raise ConditionError(f"{ctx.where}: '{kind}' needs a non-empty list of conditions")
-        return _Combine([compile_condition(c, ctx) for c in cond.children], every=kind == "all")
-    if kind == "attractor_reached":
-        if ctx.attractor_position is None:
-            raise ConditionError(f"{ctx.where}: attractor_reached needs a segment's attractor; a task's stop "
-                                 "may watch positions, forces, areas or time instead (e.g. position_past)")
-        threshold = _number(cond, "threshold", ctx, default=ctx.threshold)
-        return _AttractorReached(ctx.attractor_position, threshold)
-    if kind in ("force_above", "force_below"):
-        axis = _axis(cond, ctx, allow_norm=True)
-        value = _number(cond, "value", ctx)
-        frame = cond.args.get("frame", "world")
-        if frame == "tool":
-            frame = None  # the 1-D end effector keeps the world orientation; see README
-        pose = _frame_pose(frame, ctx, cond, "frame")
-        rotation = None if pose is None else pose[:3, :3]
-        above = kind == "force_above"
-        text = f"force {cond.args.get('axis', 'norm')} {'>' if above else '<'} {value:g} N"
-        return _ForceCompare(rotation, axis, value, above, text)
-    if kind == "position_past":
-        axis = _axis(cond, ctx, allow_norm=False)
-        value = _number(cond, "value", ctx)
-        pose = _frame_pose(cond.args.get("object"), ctx, cond, "object")
-        pose = np.eye(4) if pose is None else pose
-        frame = cond.args.get("object", "world")
-        return _PositionPast(pose, axis, value, ctx.start_position,
-                             f"position {cond.args.get('axis', 'x')} in {frame} past {value:g} m")
-    if kind == "speed_below":
-        value = _number(cond, "value", ctx)
-        duration = _number(cond, "for", ctx, default=0.0)
-
-        def slow(obs, signals, v=value):
-            u = obs.velocity
-            return math.hypot(u[0], u[1], u[2]) < v
-
-        return _HeldFor(slow, duration, f"speed < {value:g} m/s for {duration:g} s")
-    if kind == "elapsed":
-        return _Elapsed(ctx.t_start, _number(cond, "seconds", ctx))
-    if kind == "area_at_least":
-        obj = cond.args.get("object")
-        if not isinstance(obj, str):
-            raise ConditionError(f"{ctx.where}: area_at_least.object must name an object")
-        return _AreaAtLeast(obj, _number(cond, "value", ctx), ctx.where)
-    if kind == "stable_below":
-        value = _number(cond, "log_likelihood", ctx)
-        duration = _number(cond, "for", ctx, default=0.0)
-        where = ctx.where
-
-        def unstable(obs, signals, v=value):
-            if "log_likelihood" not in signals:
-                raise ConditionError(
-                    f"{where}: stable_below watches a grasp-stability estimate, but this "
-                    "segment's primitive reports no 'log_likelihood'")
-            return signals["log_likelihood"] < v
-
-        return _HeldFor(unstable, duration,
-                        f"grasp log-likelihood < {value:g} for {duration:g} s")
-    raise ConditionError(f"{ctx.where}: unknown condition {kind!r}")
-
-
-def default_stop() -> Condition:
-    """The segment stop when the spec gives none: the attractor within the segment's threshold."""
-    return Condition("attractor_reached")
+BUILTIN: Mapping[str, ConditionKind] = MappingProxyType({k.name: k for k in (
+    ConditionKind("attractor_reached", (Arg("threshold", number("a positive number (m)", above=0)),),
+                  "The end effector within threshold (m; default the segment's) of the attractor.",
+                  _attractor_reached),
+    ConditionKind("force_above", _FORCE_ARGS,
+                  "The sensed force along axis (in frame) above value (N).", _force_compare(True)),
+    ConditionKind("force_below", _FORCE_ARGS,
+                  "The sensed force along axis (in frame) below value (N).", _force_compare(False)),
+    ConditionKind("position_past", (Arg("axis", _AXIS, required=True),
+                                    Arg("value", number("a number (m)"), required=True),
+                                    Arg("object", name("an object name"))),
+                  "The end-effector coordinate along axis of object's frame (default the world's) has "
+                  "crossed value (m), in the direction it lay from the start.", _position_past),
+    ConditionKind("speed_below", (Arg("value", number("a speed >= 0 (m/s)", minimum=0), required=True),
+                                  Arg("for", _DURATION, default=0.0)),
+                  "The end-effector speed below value (m/s), held for 'for' seconds.", _speed_below),
+    ConditionKind("elapsed", (Arg("seconds", number("a positive duration (s)", above=0), required=True),),
+                  "At least seconds since the segment (or plan node) started.", _elapsed),
+    ConditionKind("area_at_least", (Arg("object", name("an object name"), required=True),
+                                    Arg("value", number("a positive area (m^2)", above=0), required=True)),
+                  "The perceived area of object (a dough) at least value (m^2).", _area_at_least),
+    ConditionKind("stable_below", (Arg("log_likelihood", number("a log-likelihood (a number)"), required=True),
+                                   Arg("for", _DURATION, default=0.0)),
+                  "The primitive's grasp-stability log-likelihood below log_likelihood, held for 'for' "
+                  "seconds (the grasp predicted unstable).", _stable_below),
+)})

@@ -1,8 +1,9 @@
 """Recording demonstrations from the simulated teacher, and importing a user's own.
 
-``record_demonstrations`` runs the teacher of a task in a fresh world per demonstration
-(its dough from the knowledge base's object spec), turns each ``TeacherRecording`` into
-a ``knowledge.demonstrations.Demonstration`` (the open format of docs/demonstrations.md),
+``record_demonstrations`` runs the teacher of a task in a fresh world per demonstration,
+built by the task's scene like any run (its dough from the knowledge base's object spec),
+turns each ``TeacherRecording`` into a ``knowledge.demos.Demonstration`` (the open format
+of docs/demonstrations.md),
 writes it with the teacher's phase labels kept apart in ``ground_truth/``, and plots it
 (Figures 2.3 and 2.1). This is the one place where the world's recordings meet the format,
 so ``world/`` and ``knowledge/`` stay leaves.
@@ -11,14 +12,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from knowexec.executive.errors import SetupError
-from knowexec.executive.worlds import WorldSetupError, dough_params
 from knowexec.knowledge.demos import (
     DemoImage,
     Demonstration,
@@ -29,11 +29,12 @@ from knowexec.knowledge.demos import (
 )
 from knowexec.knowledge.spec import ObjectSpec
 from knowexec.world.dough import DoughParams
-from knowexec.world.dough_table import DoughTableParams, DoughTableWorld
+from knowexec.world.dough_table import DoughTableWorld
+from knowexec.world.scenes import SceneError
 from knowexec.world.teacher import Teacher, TeacherParams, TeacherRecording
 
-#: Tasks a simulated teacher can demonstrate, and the object of interest it needs.
-DEMONSTRABLE = {"dough_rolling": "dough"}
+#: Tasks a simulated teacher can demonstrate: the scene it demonstrates in and the object it needs.
+DEMONSTRABLE = {"dough_rolling": ("dough_table", "dough")}
 
 
 class DemoSetupError(SetupError):
@@ -78,12 +79,18 @@ def to_demonstration(rec: TeacherRecording, world: DoughTableWorld, *, name: str
 def record_demonstrations(task: str, n: int, out: Path, *, dough: ObjectSpec | None = None,
                           seed: int = 0, teacher: TeacherParams = TeacherParams(),
                           plots: bool = True, overwrite: bool = False,
-                          say: Callable[[str], None] = lambda _: None) -> list[RecordedDemo]:
+                          say: Callable[[str], None] = lambda _: None,
+                          vocabulary: Any = None) -> list[RecordedDemo]:
     """Record ``n`` demonstrations of ``task`` into ``out/demo_001`` ...; demonstration
-    ``i`` uses seed ``seed + i`` for its dough, teacher and sensors."""
+    ``i`` uses seed ``seed + i`` for its dough, teacher and sensors. ``dough``: the object
+    spec of the dough (None: the scene's example dough)."""
     if task not in DEMONSTRABLE:
         raise DemoSetupError(f"no simulated teacher for task {task!r}; "
                              f"known: {', '.join(sorted(DEMONSTRABLE))}")
+    if vocabulary is None:
+        from knowexec.executive.vocabulary import default_vocabulary
+        vocabulary = default_vocabulary()
+    scene = vocabulary.scenes[DEMONSTRABLE[task][0]]
     if n < 1:
         raise DemoSetupError(f"--n must be at least 1, got {n}")
     folders = [out / f"demo_{i:03d}" for i in range(1, n + 1)]
@@ -91,17 +98,21 @@ def record_demonstrations(task: str, n: int, out: Path, *, dough: ObjectSpec | N
     if clash and not overwrite:
         raise DemoSetupError(f"{clash[0]} already exists; pass --overwrite to replace it, or "
                              "choose another --out")
-    try:
-        params, dough_xy, table_z = dough_params(dough)
-    except WorldSetupError as exc:
-        raise DemoSetupError(str(exc)) from None
+    def build(demo_seed: int) -> DoughTableWorld:
+        try:
+            if dough is None:
+                return scene.build(seed=demo_seed)
+            return scene.world({dough.object: dough}, seed=demo_seed)
+        except SceneError as exc:
+            raise DemoSetupError(f"task {task}: {exc}") from None
+
+    build(seed)                                   # a bad dough spec fails before anything is written
     results = []
     for i, folder in enumerate(folders):
         demo_seed = seed + i
         say(f"demonstration {i + 1}/{n} (seed {demo_seed}) -> {folder}")
         wall0 = time.perf_counter()
-        world = DoughTableWorld(replace(DoughTableParams(), dough=params, dough_xy=dough_xy,
-                                        table_z=table_z, seed=demo_seed))
+        world = build(demo_seed)
         rec = Teacher(teacher, seed=demo_seed).demonstrate(world, progress=lambda m: say("  " + m))
         demo, labels = to_demonstration(rec, world, name=folder.name, task=task, seed=demo_seed)
         write_demonstration(folder, demo, labels, overwrite=overwrite)

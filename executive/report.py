@@ -1,9 +1,11 @@
 """PNG plots of a run, the counterparts of the seed's figures.
 
-``overview.png`` stacks what Figures 1.3-1.6 show for the adaptive force controller:
-the slide's position (with the desired trajectory and the goal), the feed-forward and
-feedback forces, the mass estimate m^ and the friction estimates theta^ over time.
-Panels appear only for the columns the trace has, so other primitives get what applies.
+``overview.png`` stacks the panels the primitives and the world of the run supply
+(``Panel``: a label and the trace columns it draws): for the adaptive force controller what
+Figures 1.3-1.6 show (the slide's position with the desired trajectory, the feed-forward and
+feedback forces, the mass estimate m^ and the friction estimates theta^ over time). A panel
+appears only with the columns the trace has; a run whose primitives and world supply none
+gets the sensed position and force.
 """
 from __future__ import annotations
 
@@ -17,16 +19,6 @@ import numpy as np  # noqa: E402
 
 from knowexec.executive.trace import Trace  # noqa: E402
 
-_PANELS = (
-    ("position (m)", (("x", "x"), ("x_d", "x_d (desired)"), ("true_q", "q (true)"))),
-    ("force (N)", (("feedforward", "feed-forward m^x''_d + Psi^T theta^"), ("feedback", "feedback -K e"),
-                   ("energy_damping", "energy damping -K2 E~ e'"), ("u", "u (command)"))),
-    ("mass estimate m^ (kg)", (("m_hat", "m^"),)),
-    ("friction estimates theta^", (("theta_0", "Coulomb sign(x')"), ("theta_1", "viscous x'"),
-                                   ("theta_2", "drag x'|x'|"), ("theta_3", "sqrt |x'| sign(x')"))),
-    ("energy E~_c (J)", (("E_tilde", "E~_c"),)),
-)
-
 
 def plot_run(trace: Trace, folder: Path, title: str = "") -> list[Path]:
     """Write the run's PNG plots into ``folder``; returns their paths."""
@@ -36,12 +28,16 @@ def plot_run(trace: Trace, folder: Path, title: str = "") -> list[Path]:
         return []
     col = {n: data[:, i] for i, n in enumerate(names)}
     t = col["t"]
-    panels = [(label, [(col[c], text) for c, text in series if c in col and np.isfinite(col[c]).any()])
-              for label, series in _PANELS]
+    panels = [(p.label, [(col[c], text) for c, text in p.series if c in col and np.isfinite(col[c]).any()])
+              for p in trace.panels()]
     panels = [p for p in panels if p[1]]
-    if not panels:  # a primitive without internals: plot the sensed state
-        panels = [("position (m)", [(col[c], c) for c in ("pos_x", "pos_y", "pos_z")]),
-                  ("force (N)", [(col[c], c) for c in ("force_x", "force_y", "force_z")])]
+    if not panels:  # nothing supplied: plot what the trace senses
+        panels = [(label, [(col[c], c) for c in cols if c in col])
+                  for label, cols in (("position (m)", ("pos_x", "pos_y", "pos_z")),
+                                      ("force (N)", ("force_x", "force_y", "force_z")))]
+        panels = [p for p in panels if p[1]]
+    if not panels:
+        return []
     fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 2.2 * len(panels) + 0.6),
                              squeeze=False)
     for ax, (label, series) in zip(axes[:, 0], panels):

@@ -1,12 +1,14 @@
-"""Running a named task: sequence its segments, poll stop conditions, end with a clear status.
+"""Running a named task: build its world and plan tree, tick it at the control rate, end clearly.
 
-The plan is a repeat-until over the task's sequence (Table 2.2): each cycle runs the
-segments in ``sequence`` order; after each cycle the task-level ``stop`` is checked; the
-task fails when ``cycles`` run out first. A task without ``stop`` succeeds after one
-clean pass. Each segment runs as a behaviour with a life cycle (initialise, update
-every control tick, terminate with its status) and ends when its stop condition holds
-(succeeded), an abort condition holds (failed), its timeout passes (timed_out) or the
-user presses Ctrl-C (halted). Every run writes a run folder and an episode.
+``run_task`` builds the world (its scene, from the task's object specs), lets it perceive
+(a camera looks before the plan starts), sets the plan tree up (every segment bound to its
+primitive and every condition compiled, before any motion: a task that cannot start fails
+here with a ``SetupError``), then ticks the root once per control tick and steps the world
+with the command the running segment left (``executive.tree``). It ends when the root
+does: ``succeeded``, ``failed``, ``timed_out``, ``halted`` (Ctrl-C: the running nodes
+terminate as halted, the trace is kept) or ``safety_stop`` (the task's safety envelope:
+the robot is then held still for ``RunOptions.hold_seconds``). Every run writes a run
+folder (``write_run_folder``) and, through the CLI, an episode.
 """
 from __future__ import annotations
 
@@ -20,45 +22,46 @@ from typing import Any
 
 import numpy as np
 
-from knowexec.executive.binding import Binding, bind_segment
-from knowexec.executive.errors import SetupError
-from knowexec.executive.conditions import Check, ConditionContext, ConditionError, compile_condition, default_stop
-from knowexec.executive.progress import Progress
-from knowexec.executive.trace import Trace
-from knowexec.executive.worlds import build_world
-from knowexec.knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
+from knowexec.knowledge.spec import ObjectSpec, TaskSpec
 
-SUCCEEDED, FAILED, TIMED_OUT, HALTED = "succeeded", "failed", "timed_out", "halted"
+from .envelope import hold_still
+from .progress import Progress
+from .trace import Trace
+from .tree import (
+    FAILED, HALTED, PREEMPTED, RUNNING, SAFETY_STOP, SUCCEEDED, TIMED_OUT, SegmentOutcome, TickState, build_tree,
+)
+from .worlds import build_world
 
-#: Used when a segment gives no timeout: a runaway segment still ends.
-DEFAULT_SEGMENT_TIMEOUT = 60.0
-
-
-class TaskSetupError(SetupError):
-    """The task cannot start as specified (names the task, the segment, the field and the fix)."""
+__all__ = ["FAILED", "HALTED", "PREEMPTED", "SAFETY_STOP", "SUCCEEDED", "TIMED_OUT", "RunContext", "RunOptions",
+           "RunResult", "SegmentOutcome", "run_task", "write_run_folder"]
 
 
 @dataclass(frozen=True)
 class RunOptions:
-    """How to run: the seed of every random process, scene options, live progress.
-    Writing the run folder is a separate step (``write_run_folder``)."""
+    """How to run: the seed of every random process, scene options, live progress, how long
+    the robot is held still after a safety stop. Writing the run folder is a separate step."""
 
     seed: int = 0
-    world_options: dict[str, Any] = field(default_factory=dict)  # passed to the scene builder
+    world_options: dict[str, Any] = field(default_factory=dict)  # passed to the scene's world
     progress: Progress | None = None
+    hold_seconds: float = 0.5
 
 
-@dataclass(frozen=True)
-class SegmentOutcome:
-    cycle: int
-    segment_id: float
-    primitive: str
-    status: str
-    reason: str
-    t_start: float
-    t_end: float
-    final_distance: float            # end-effector distance to the attractor at the end (m)
-    final_internals: dict[str, float]
+@dataclass
+class RunContext:
+    """What every node of the plan tree shares for one run."""
+
+    task: TaskSpec
+    objects: dict[str, ObjectSpec]
+    world: Any
+    vocabulary: Any
+    trace: Trace
+    progress: Progress
+    outcomes: list[SegmentOutcome] = field(default_factory=list)
+
+    @property
+    def object_poses(self) -> dict[str, np.ndarray]:
+        return {n: o.pose for n, o in self.objects.items()}
 
 
 @dataclass
@@ -93,165 +96,62 @@ class RunResult:
         }
 
 
-def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions = RunOptions()) -> RunResult:
-    """Run ``task`` in a fresh world built from ``objects``; never raises on a task failure."""
+def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions = RunOptions(),
+             vocabulary: Any = None) -> RunResult:
+    """Run ``task`` in a fresh world built from ``objects``; never raises on a task failure
+    (a ``SetupError`` if it cannot start). ``vocabulary``: default the built-in one."""
+    if vocabulary is None:
+        from .vocabulary import default_vocabulary
+        vocabulary = default_vocabulary()
     progress = options.progress or Progress(enabled=False)
     _check_objects(task, objects)
-    world = build_world(task, objects, seed=options.seed, **options.world_options)
+    world = build_world(task, objects, vocabulary, seed=options.seed, **options.world_options)
     trace = Trace()
-    outcomes: list[SegmentOutcome] = []
+    run = RunContext(task, objects, world, vocabulary, trace, progress)
+    root = build_tree(task)
+    world.perceive()                     # a world with a camera perceives before the plan starts
+    root.setup(run)                      # the preflight: every segment binds, every condition resolves
     t_task0 = world.t
-    trace.event(world.t, "task_started", f"task {task.task} started", seed=options.seed)
-    progress.line(f"task {task.task}: {len(task.sequence)} segment(s) per cycle, at most {task.cycles} cycle(s)")
-    status, reason, cycle = SUCCEEDED, "", 0
-    _look(world)                       # a world with a camera perceives its objects before the plan starts
-    _preflight(task, objects, world)  # every segment binds and its conditions resolve, before any motion
-    wall0 = time.perf_counter()        # the real-time factor counts the run, not the set-up
+    trace.event(world.t, "task_started", f"task {task.task} started", seed=options.seed, path=root.path)
+    progress.line(f"task {task.task}: plan {root.path}, {len(task.segments)} segment(s)")
+    tick = TickState()
+    step, observe = world.step, world.observe
+    wall0 = time.perf_counter()          # the real-time factor counts the run, not the set-up
     try:
-        task_stop = _compile_task_stop(task, objects, world)
-        for cycle in range(1, task.cycles + 1):
-            for segment_id in task.sequence:
-                outcome = _run_segment(task, task.segment(segment_id), cycle, objects, world, trace, progress)
-                outcomes.append(outcome)
-                if outcome.status != SUCCEEDED:
-                    status = outcome.status
-                    reason = f"segment {segment_id:g} ({outcome.primitive}) {outcome.status}: {outcome.reason}"
-                    break
-            if status != SUCCEEDED:
+        obs = observe()
+        while True:
+            tick.obs = obs
+            status = root.tick(tick)
+            if status != RUNNING:
                 break
-            if task_stop is None:
-                reason = f"the sequence ran once and all {len(task.sequence)} segment(s) succeeded"
-                break
-            _look(world)               # back home: look again (Section 2.2) before deciding
-            obs = world.observe()
-            if task_stop(obs, {}):
-                reason = f"task stop holds: {task_stop.describe()}"
-                break
-        else:
-            status, reason = FAILED, f"task stop not reached after {task.cycles} cycle(s)"
+            step(tick.command)
+            obs = observe()
+        reason = root.reason
     except KeyboardInterrupt:
+        root.stop(HALTED, "stopped by the user (Ctrl-C)")
         status, reason = HALTED, "stopped by the user (Ctrl-C)"
-    trace.event(world.t, "task_ended", f"task {task.task} {status}: {reason}", status=status)
+    wall = time.perf_counter() - wall0
+    if status == SAFETY_STOP:
+        ticks = hold_still(world, options.hold_seconds)
+        obs = world.observe()
+        speed = float(np.linalg.norm(obs.velocity))
+        trace.event(world.t, "safety_hold", f"held still for {ticks * world.dt:g} s: speed {speed:.4f} m/s",
+                    seconds=ticks * world.dt, speed=speed)
+    trace.event(world.t, "task_ended", f"task {task.task} {status}: {reason}", status=status, path=root.path)
     progress.line(f"task {task.task} {status}: {reason}")
-    return RunResult(task.task, status, reason, cycle, outcomes, world.t - t_task0,
-                     time.perf_counter() - wall0, trace.ticks, trace=trace, world=world)
-
-
-def _look(world) -> None:
-    """Refresh a world's camera percepts (the dough's frame and area), if it has a camera."""
-    look = getattr(world, "look", None)
-    if callable(look):
-        look()
+    cycles = max((s.cycle for s in run.outcomes), default=0)
+    return RunResult(task.task, status, reason, cycles, run.outcomes, world.t - t_task0, wall,
+                     trace.ticks, trace=trace, world=world)
 
 
 def _check_objects(task: TaskSpec, objects: dict[str, ObjectSpec]) -> None:
+    from .tree import PlanError
+
     needed = set(task.name) | {s.object for s in task.segments}
     missing = sorted(needed - set(objects))
     if missing:
-        raise TaskSetupError(
-            f"task {task.task}: object(s) {', '.join(missing)} are not in the knowledge base; "
-            "load their object specs with `knowexec kb load FILE`")
-
-
-def _preflight(task: TaskSpec, objects: dict[str, ObjectSpec], world) -> None:
-    obs = world.observe()
-    for segment_id in task.sequence:
-        segment = task.segment(segment_id)
-        _compile_segment_conditions(task, segment, bind_segment(task, segment, objects, world), objects, obs)
-
-
-def _compile_task_stop(task: TaskSpec, objects: dict[str, ObjectSpec], world) -> Check | None:
-    if task.stop is None:
-        return None
-    obs = world.observe()
-    ctx = ConditionContext(obs.t, None, 0.0, {n: o.pose for n, o in objects.items()},
-                           obs.position, where=f"task {task.task}, stop")
-    try:
-        return compile_condition(task.stop, ctx)
-    except ConditionError as exc:
-        raise TaskSetupError(str(exc)) from None
-
-
-def _compile_segment_conditions(task: TaskSpec, segment: SegmentSpec, binding: Binding,
-                                objects: dict[str, ObjectSpec], obs) -> tuple[Check, Check | None]:
-    where = f"task {task.task}, segment {segment.id:g}"
-    poses = {n: o.pose for n, o in objects.items()}
-
-    def ctx(field_name: str) -> ConditionContext:
-        return ConditionContext(obs.t, binding.attractor_position, segment.threshold, poses,
-                                obs.position, where=f"{where}, {field_name}")
-
-    try:
-        stop = compile_condition(segment.stop or default_stop(), ctx("stop"))
-        abort = compile_condition(segment.abort, ctx("abort")) if segment.abort else None
-    except ConditionError as exc:
-        raise TaskSetupError(str(exc)) from None
-    return stop, abort
-
-
-def _run_segment(task: TaskSpec, segment: SegmentSpec, cycle: int, objects: dict[str, ObjectSpec],
-                 world, trace: Trace, progress: Progress) -> SegmentOutcome:
-    binding = bind_segment(task, segment, objects, world)
-    primitive = binding.primitive
-    obs = world.observe()
-    stop, abort = _compile_segment_conditions(task, segment, binding, objects, obs)
-    timeout = segment.timeout if segment.timeout is not None else DEFAULT_SEGMENT_TIMEOUT
-    t0 = obs.t
-    primitive.initialise(obs)
-    signals = primitive.internals()
-    truth_names = tuple(world.truth())
-    seg_trace = trace.begin_segment(cycle, segment.id,
-                                    tuple(f"true_{n}" for n in truth_names) + tuple(signals))
-    rows = seg_trace.rows
-    trace.event(t0, "segment_started", f"cycle {cycle}: segment {segment.id:g} ({binding.name}) started",
-                cycle=cycle, segment=segment.id, primitive=binding.name,
-                stop=stop.describe(), abort=abort.describe() if abort else None, timeout=timeout)
-    progress.line(f"  cycle {cycle} segment {segment.id:g} {binding.name}: until {stop.describe()}"
-                  + (f", abort if {abort.describe()}" if abort else "") + f", timeout {timeout:g} s")
-    status, reason = SUCCEEDED, ""
-    target = binding.attractor_position
-    try:
-        while True:
-            if abort is not None and abort(obs, signals):
-                status, reason = FAILED, f"abort condition holds: {abort.describe()}"
-                break
-            if stop(obs, signals):
-                reason = f"stop condition holds: {stop.describe()}"
-                break
-            if obs.t - t0 >= timeout:
-                status, reason = TIMED_OUT, f"no stop after {timeout:g} s ({stop.describe()} not met)"
-                break
-            command = primitive.update(obs)
-            signals = primitive.internals()
-            truth = world.truth()
-            rows.append((obs.t, cycle, segment.id, *obs.position.tolist(), *obs.velocity.tolist(),
-                         *obs.force.tolist(), *command.force.tolist(), *truth.values(), *signals.values()))
-            world.step(command)
-            obs = world.observe()
-            if progress.due():
-                progress.show(f"  t={obs.t - t0:6.2f} s  distance={_distance(obs.position, target) * 1000:7.2f} mm"
-                              f"  force={float(np.linalg.norm(command.force)):7.2f} N")
-    except KeyboardInterrupt:
-        primitive.terminate(HALTED)
-        _end_segment(trace, progress, obs.t, cycle, segment, binding.name, HALTED, "stopped by the user")
-        raise
-    except ConditionError as exc:  # a condition that cannot be evaluated in this world
-        status, reason = FAILED, str(exc)
-    primitive.terminate(status)
-    _end_segment(trace, progress, obs.t, cycle, segment, binding.name, status, reason)
-    return SegmentOutcome(cycle, segment.id, binding.name, status, reason, t0, obs.t,
-                          _distance(obs.position, target), dict(signals))
-
-
-def _end_segment(trace: Trace, progress: Progress, t: float, cycle: int, segment: SegmentSpec,
-                 name: str, status: str, reason: str) -> None:
-    trace.event(t, "segment_ended", f"cycle {cycle}: segment {segment.id:g} ({name}) {status}: {reason}",
-                cycle=cycle, segment=segment.id, status=status)
-    progress.line(f"  cycle {cycle} segment {segment.id:g} {name} {status}: {reason}")
-
-
-def _distance(p: np.ndarray, q: np.ndarray) -> float:
-    return math.dist(p.tolist(), q.tolist())
+        raise PlanError(f"task {task.task}: object(s) {', '.join(missing)} are not in the knowledge base; "
+                        "load their object specs with `knowexec kb load FILE`")
 
 
 def write_run_folder(result: RunResult, runs_dir: Path, plots: bool = True) -> Path:
@@ -263,7 +163,7 @@ def write_run_folder(result: RunResult, runs_dir: Path, plots: bool = True) -> P
     summary = result.summary()
     (partial / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if plots:
-        from knowexec.executive.report import plot_run  # matplotlib is slow to import: only when plotting
+        from .report import plot_run  # matplotlib is slow to import: only when plotting
         plot_run(result.trace, partial / "plots", title=f"{result.task}: {result.status}")
     partial.rename(folder)  # a run folder appears whole or not at all
     result.run_dir = folder

@@ -1,9 +1,11 @@
 """The trace of a run: every tick's time, state, command and controller internals, plus events.
 
 Recording is one tuple append per tick (the hot loop stays cheap); columns are named per
-segment, because each primitive reports its own internals. ``write`` produces open
-formats: ``trace.csv`` (one row per tick, the union of all columns, empty where a
-segment has no such column) and ``events.jsonl`` (one JSON object per event).
+segment run, supplied by the world (what it senses and its true state) and the primitive
+(its internals), after ``t, cycle, segment``; each run of a segment also keeps the plot
+panels they supply and its node path. ``write`` produces open formats: ``trace.csv`` (one
+row per tick, the union of all columns, empty where a segment has no such column) and
+``events.jsonl`` (one JSON object per event).
 """
 from __future__ import annotations
 
@@ -16,22 +18,21 @@ from typing import Any, Iterable
 
 import numpy as np
 
-#: Columns every tick has, in this order, before the world truth and the primitive internals.
-BASE_COLUMNS = (
-    "t", "cycle", "segment",
-    "pos_x", "pos_y", "pos_z", "vel_x", "vel_y", "vel_z",
-    "force_x", "force_y", "force_z", "cmd_x", "cmd_y", "cmd_z",
-)
+#: Columns every tick has, first: the time, the cycle and the segment id.
+BASE_COLUMNS = ("t", "cycle", "segment")
 
 
 @dataclass
 class SegmentTrace:
-    """The rows of one segment run; ``columns`` name the tuple entries of ``rows``."""
+    """The rows of one segment run; ``columns`` name the tuple entries of ``rows``;
+    ``panels`` (``world.interface.Panel``) say how to plot them; ``path`` is its plan node."""
 
     cycle: int
     segment_id: float
     columns: tuple[str, ...]
     rows: list[tuple] = field(default_factory=list)
+    panels: tuple[Any, ...] = ()
+    path: str = ""
 
 
 @dataclass(frozen=True)
@@ -47,10 +48,23 @@ class Trace:
         self.segments: list[SegmentTrace] = []
         self.events: list[Event] = []
 
-    def begin_segment(self, cycle: int, segment_id: float, extra_columns: Iterable[str]) -> SegmentTrace:
-        seg = SegmentTrace(cycle, segment_id, BASE_COLUMNS + tuple(extra_columns))
+    def begin_segment(self, cycle: int, segment_id: float, columns: Iterable[str],
+                      panels: Iterable[Any] = (), path: str = "") -> SegmentTrace:
+        """A new segment run; ``columns`` must start with BASE_COLUMNS."""
+        columns = tuple(columns)
+        if columns[:len(BASE_COLUMNS)] != BASE_COLUMNS:
+            raise ValueError(f"trace columns must start with {BASE_COLUMNS}, got {columns[:3]}")
+        seg = SegmentTrace(cycle, segment_id, columns, panels=tuple(panels), path=path)
         self.segments.append(seg)
         return seg
+
+    def panels(self) -> list[Any]:
+        """The plot panels of all segment runs, each label once, in first-seen order."""
+        seen: dict[str, Any] = {}
+        for s in self.segments:
+            for panel in s.panels:
+                seen.setdefault(panel.label, panel)
+        return list(seen.values())
 
     def event(self, t: float, kind: str, message: str, **data: Any) -> Event:
         ev = Event(t, kind, message, data)

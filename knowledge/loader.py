@@ -38,9 +38,10 @@ from knowexec.transforms import RIGID_EXPECTED, rigid_defect
 from .errors import SpecError
 from .gmm import read_lasa_gmm
 from .spec import (
-    Condition, FrictionSpec, IOSpec, Model, ModelFile, ObjectSpec,
-    PhaseSpec, SegmentSpec, Spec, TaskSpec,
+    PLAN_KINDS, Condition, FrictionSpec, IOSpec, Limits, Model, ModelFile, ObjectSpec,
+    PhaseSpec, PlanNode, SegmentSpec, Spec, TaskSpec,
 )
+from .vocabulary import COMBINATORS, CONDITION_SCHEMA_ID, ConditionVocabulary, fingerprint
 
 SCHEMA_DIR = Path(__file__).with_name("schemas")
 
@@ -198,10 +199,18 @@ def _read_docs(path: Path) -> list[_Doc]:
 
 # ----------------------------------------------------------------------------- schemas
 
+def _validators(vocabulary: ConditionVocabulary) -> dict[str, jsonschema.protocols.Validator]:
+    """One Draft 2020-12 validator per top-level kind, for this vocabulary's condition kinds."""
+    return _validators_for(fingerprint(vocabulary))
+
+
 @cache
-def _validators() -> dict[str, jsonschema.protocols.Validator]:
-    """One Draft 2020-12 validator per top-level kind (built once, read-only)."""
+def _validators_for(condition_schema_text: str) -> dict[str, jsonschema.protocols.Validator]:
+    """Built once per vocabulary: the shipped schemas plus the generated condition schema
+    (``fingerprint`` is that schema's JSON text)."""
     schemas = {p.stem: json.loads(p.read_text(encoding="utf-8")) for p in SCHEMA_DIR.glob("*.json")}
+    schemas["condition"] = json.loads(condition_schema_text)
+    assert schemas["condition"]["$id"] == CONDITION_SCHEMA_ID
     registry: Registry = Registry()
     for s in schemas.values():
         registry = registry.with_resource(s["$id"], Resource.from_contents(s))
@@ -229,8 +238,9 @@ def _expected(schema: Any) -> str:
     return "a valid value"
 
 
-def _schema_errors(doc: _Doc, kind: str, base: Path_ = (), data: Any = None) -> list[SpecError]:
-    validator = _validators()[kind]
+def _schema_errors(doc: _Doc, kind: str, vocabulary: ConditionVocabulary, base: Path_ = (),
+                   data: Any = None) -> list[SpecError]:
+    validator = _validators(vocabulary)[kind]
     data = doc.data if data is None else data
     out: list[tuple[int, str, SpecError]] = []
     for e in validator.iter_errors(data):
@@ -250,6 +260,10 @@ def _is_condition_schema(schema: dict) -> bool:
     return schema.get("title") == "condition"
 
 
+def _is_plan_schema(schema: dict) -> bool:
+    return schema.get("title") == "plan node"
+
+
 def _translate(doc: _Doc, p: Path_, e: jsonschema.ValidationError) -> Iterator[SpecError]:
     """One jsonschema error -> user-facing SpecErrors."""
     kw, schema, inst = e.validator, e.schema, e.instance
@@ -262,6 +276,8 @@ def _translate(doc: _Doc, p: Path_, e: jsonschema.ValidationError) -> Iterator[S
             hint = f"; did you mean {close[0]!r}?" if close else ""
             if _is_condition_schema(schema):
                 msg = f"unknown condition kind {key!r}{hint} (known: {', '.join(known)})"
+            elif _is_plan_schema(schema):
+                msg = f"unknown plan node kind {key!r}{hint} (known: {', '.join(PLAN_KINDS)}; a node may add name)"
             else:
                 msg = f"unknown key {key!r}{hint} (known keys here: {', '.join(known)})"
             yield doc.err(p + (key,), "a known key", problem=msg)
@@ -342,16 +358,43 @@ def _matrix(doc: _Doc, p: Path_, rows: list) -> np.ndarray:
 def _condition(data: Any) -> Condition:
     """Schema-valid condition data -> Condition (leaf: one key with args; all/any of a list)."""
     (kind, value), = data.items()
-    if kind in ("all", "any"):
+    if kind in COMBINATORS:
         return Condition(kind, {}, tuple(_condition(c) for c in value))
     return Condition(kind, dict(value or {}))
 
 
-def parse_condition(data: Any, where: str = "<condition>") -> Condition:
+def parse_condition(data: Any, vocabulary: ConditionVocabulary, where: str = "<condition>") -> Condition:
     """Validate and parse a condition given as Python data (e.g. from a CLI option)."""
     doc = _Doc(Path(where), data, {(): None})  # type: ignore[dict-item]
-    _raise_all(_schema_errors(doc, "condition"))
+    _raise_all(_schema_errors(doc, "condition", vocabulary))
     return _condition(data)
+
+
+def _plan(doc: _Doc, p: Path_, data: dict, ids: dict[float, int]) -> PlanNode:
+    """Schema-valid plan data -> PlanNode; each node has exactly one kind, every segment leaf
+    names a segment of the task."""
+    kinds = [k for k in data if k in PLAN_KINDS]
+    if len(kinds) != 1:
+        found = ", ".join(map(str, kinds)) or "none"
+        raise doc.err(p, "one plan node kind", problem=f"a plan node has exactly one of {', '.join(PLAN_KINDS)} "
+                                                        f"(and optionally name); found: {found}")
+    kind = kinds[0]
+    value, here = data[kind], p + (kind,)
+    name = data.get("name")
+    if kind == "segment":
+        if float(value) not in ids:
+            raise doc.err(here, "the id of one of the task's segments", value,
+                          problem=f"plan segment {value} is not a segment of this task"
+                                  f" (segment ids: {', '.join(f'{i:g}' for i in ids)})")
+        return PlanNode("segment", segment=float(value), name=name)
+    if kind in ("sequence", "try_in_order"):
+        return PlanNode(kind, tuple(_plan(doc, here + (i,), c, ids) for i, c in enumerate(value)), name=name)
+    child = (_plan(doc, here + ("do",), value["do"], ids),)
+    if kind == "retry":
+        return PlanNode(kind, child, times=int(value["times"]), name=name)
+    if kind == "timeout":
+        return PlanNode(kind, child, seconds=float(value["seconds"]), name=name)
+    return PlanNode(kind, child, stop=_condition(value["stop"]), cycles=int(value["cycles"]), name=name)
 
 
 def _json_compatible(doc: _Doc, p: Path_, value: Any) -> None:
@@ -421,7 +464,8 @@ class LoadedFile:
     model_files: list[Path] = field(default_factory=list)
 
 
-def _segment_file(path: Path, ref: _Doc, ref_path: Path_, out: LoadedFile) -> SegmentSpec:
+def _segment_file(path: Path, ref: _Doc, ref_path: Path_, out: LoadedFile,
+                  vocabulary: ConditionVocabulary) -> SegmentSpec:
     """A segment referenced from a task's ``segments:`` list."""
     if not path.is_file():
         raise ref.err(ref_path, "an existing segment file",
@@ -432,19 +476,19 @@ def _segment_file(path: Path, ref: _Doc, ref_path: Path_, out: LoadedFile) -> Se
         raise ref.err(ref_path, "a file holding one segment",
                       problem=f"{path} is not a segment file (it holds: {kinds})")
     doc = docs[0]
-    _raise_all(_schema_errors(doc, "segment"))
+    _raise_all(_schema_errors(doc, "segment", vocabulary))
     seg = _segment(doc, (), doc.data, path.resolve())
     out.files.append(path.resolve())
     return seg
 
 
-def _task(doc: _Doc, out: LoadedFile, source: Path) -> TaskSpec:
+def _task(doc: _Doc, out: LoadedFile, source: Path, vocabulary: ConditionVocabulary) -> TaskSpec:
     data = doc.data
     segments: list[SegmentSpec] = []
     first_at: dict[float, int] = {}
     for i, entry in enumerate(data["segments"]):
         if isinstance(entry, str):
-            seg = _segment_file(doc.path.parent / entry, doc, ("segments", i), out)
+            seg = _segment_file(doc.path.parent / entry, doc, ("segments", i), out, vocabulary)
         else:
             seg = _segment(doc, ("segments", i), entry, source)
         if seg.id in first_at:
@@ -452,7 +496,16 @@ def _task(doc: _Doc, out: LoadedFile, source: Path) -> TaskSpec:
                           problem=f"duplicate segment id {seg.id} (also segments[{first_at[seg.id]}])")
         first_at[seg.id] = i
         segments.append(seg)
-    for i, sid in enumerate(data["sequence"]):
+    table_2_2 = [k for k in ("sequence", "stop", "cycles") if k in data]
+    if "plan" in data and table_2_2:
+        raise doc.err((table_2_2[0],), "plan: or sequence:, not both",
+                      problem=f"a task gives either plan: or the Table 2.2 form (sequence:, stop:, cycles:), "
+                              f"not both; move {', '.join(table_2_2)} into the plan (a repeat_until node)")
+    if "plan" not in data and "sequence" not in data:
+        raise doc.err((), "a plan", problem="a task needs sequence: (Table 2.2: with stop: and cycles:) "
+                                            "or plan: (a tree of plan nodes)")
+    plan = _plan(doc, ("plan",), data["plan"], first_at) if "plan" in data else None
+    for i, sid in enumerate(data.get("sequence", ())):
         if float(sid) not in first_at:
             raise doc.err(("sequence", i), "the id of one of the task's segments", sid,
                           problem=f"sequence id {sid} is not a segment of this task"
@@ -468,11 +521,17 @@ def _task(doc: _Doc, out: LoadedFile, source: Path) -> TaskSpec:
                               problem=f"expected bounds increasing: bounds[{i}] = {bounds[i]} is not"
                                       f" above bounds[{i - 1}] = {bounds[i - 1]}")
         phase = PhaseSpec(dict(data["phase"]["by"]), tuple(bounds))
+    limits = None
+    if "limits" in data:
+        lim = data["limits"]
+        limits = Limits(force=float(lim["force"]) if "force" in lim else None,
+                        speed=float(lim["speed"]) if "speed" in lim else None,
+                        duration=float(lim.get("for", 0.0)))
     name = data["name"]
     return TaskSpec(
         task=data["task"],
         name=(name,) if isinstance(name, str) else tuple(name),
-        sequence=tuple(float(s) for s in data["sequence"]),
+        sequence=tuple(float(s) for s in data.get("sequence", ())),
         segments=tuple(segments),
         sequence_direction=dict(data["sequence_direction"]) if "sequence_direction" in data else None,
         phase=phase,
@@ -482,6 +541,8 @@ def _task(doc: _Doc, out: LoadedFile, source: Path) -> TaskSpec:
         world=data.get("world"),
         initial_state={obj: {k: float(v) for k, v in st.items()}
                        for obj, st in data.get("initial_state", {}).items()},
+        plan=plan,
+        limits=limits,
         source=source,
     )
 
@@ -520,16 +581,17 @@ def _object(doc: _Doc, source: Path) -> ObjectSpec:
     )
 
 
-def load_file(path: str | Path) -> LoadedFile:
-    """A file's specs and every file read for them (SpecError if anything is wrong)."""
+def load_file(path: str | Path, vocabulary: ConditionVocabulary) -> LoadedFile:
+    """A file's specs and every file read for them (SpecError if anything is wrong).
+    ``vocabulary``: the condition kinds a spec may name (``executive.vocabulary``)."""
     shown = Path(path)               # errors name the file as the user wrote it
     path = shown.resolve()
     out = LoadedFile(path, [], [path])
     for doc in _read_docs(shown):
         kind = _kind_or_error(doc)
-        _raise_all(_schema_errors(doc, kind))
+        _raise_all(_schema_errors(doc, kind, vocabulary))
         if kind == "task":
-            out.specs.append(_task(doc, out, path))
+            out.specs.append(_task(doc, out, path, vocabulary))
         elif kind == "segment":
             out.specs.append(_segment(doc, (), doc.data, path))
         else:
@@ -543,35 +605,35 @@ def load_file(path: str | Path) -> LoadedFile:
 
 # ----------------------------------------------------------------------------- public API
 
-def load_spec_file(path: str | Path) -> list[Spec]:
+def load_spec_file(path: str | Path, vocabulary: ConditionVocabulary) -> list[Spec]:
     """All specs of one file (a task, a segment or an object; several if ``---``-separated).
 
     A task's ``segments:`` entries that are strings are segment files relative to the
     task file. Raises SpecError (file, line, field, what was expected) and returns nothing
     if anything in the file - or in a file it references - is wrong.
     """
-    return list(load_file(path).specs)
+    return list(load_file(path, vocabulary).specs)
 
 
-def load_task_file(path: str | Path) -> TaskSpec:
+def load_task_file(path: str | Path, vocabulary: ConditionVocabulary) -> TaskSpec:
     """The one task of a task file (segments resolved); SpecError otherwise."""
-    specs = load_spec_file(path)
+    specs = load_spec_file(path, vocabulary)
     if len(specs) != 1 or not isinstance(specs[0], TaskSpec):
         kinds = ", ".join(type(s).__name__ for s in specs)
         raise SpecError(path, 1, None, "a task file", problem=f"expected one task (task: ...), found {kinds}")
     return specs[0]
 
 
-def referenced_files(path: str | Path) -> list[Path]:
+def referenced_files(path: str | Path, vocabulary: ConditionVocabulary) -> list[Path]:
     """Absolute paths of the segment files a (valid) file references, without the file itself."""
-    return load_file(path).files[1:]
+    return load_file(path, vocabulary).files[1:]
 
 
 # ----------------------------------------------------------------------------- YAML out
 
 def condition_to_data(c: Condition) -> dict[str, Any]:
     """Condition -> its YAML form."""
-    if c.kind in ("all", "any"):
+    if c.kind in COMBINATORS:
         return {c.kind: [condition_to_data(ch) for ch in c.children]}
     return {c.kind: dict(c.args)}
 
@@ -611,17 +673,51 @@ def segment_to_data(s: SegmentSpec) -> dict[str, Any]:
     return d
 
 
+def plan_to_data(p: PlanNode) -> dict[str, Any]:
+    """PlanNode -> its YAML form."""
+    d: dict[str, Any] = {"name": p.name} if p.name is not None else {}
+    if p.kind == "segment":
+        d["segment"] = float(p.segment)
+    elif p.kind in ("sequence", "try_in_order"):
+        d[p.kind] = [plan_to_data(c) for c in p.children]
+    elif p.kind == "retry":
+        d["retry"] = {"times": int(p.times), "do": plan_to_data(p.children[0])}
+    elif p.kind == "timeout":
+        d["timeout"] = {"seconds": float(p.seconds), "do": plan_to_data(p.children[0])}
+    else:
+        d["repeat_until"] = {"stop": condition_to_data(p.stop), "cycles": int(p.cycles),
+                             "do": plan_to_data(p.children[0])}
+    return d
+
+
+def limits_to_data(lim: Limits) -> dict[str, Any]:
+    d: dict[str, Any] = {}
+    if lim.force is not None:
+        d["force"] = float(lim.force)
+    if lim.speed is not None:
+        d["speed"] = float(lim.speed)
+    d["for"] = float(lim.duration)
+    return d
+
+
 def task_to_data(t: TaskSpec) -> dict[str, Any]:
-    """TaskSpec -> its YAML form. Segments loaded from their own file are written as that
-    file's name relative to the task file; the others inline."""
-    d: dict[str, Any] = {"task": t.task, "name": list(t.name), "sequence": [float(x) for x in t.sequence]}
+    """TaskSpec -> its YAML form (the plan in the form it was given). Segments loaded from their
+    own file are written as that file's name relative to the task file; the others inline."""
+    d: dict[str, Any] = {"task": t.task, "name": list(t.name)}
+    if t.plan is None:
+        d["sequence"] = [float(x) for x in t.sequence]
     if t.sequence_direction is not None:
         d["sequence_direction"] = dict(t.sequence_direction)
     if t.phase is not None:
         d["phase"] = {"by": dict(t.phase.by), "bounds": [float(b) for b in t.phase.bounds]}
-    if t.stop is not None:
-        d["stop"] = condition_to_data(t.stop)
-    d["cycles"] = int(t.cycles)
+    if t.plan is not None:
+        d["plan"] = plan_to_data(t.plan)
+    else:
+        if t.stop is not None:
+            d["stop"] = condition_to_data(t.stop)
+        d["cycles"] = int(t.cycles)
+    if t.limits is not None:
+        d["limits"] = limits_to_data(t.limits)
     if t.robot is not None:
         d["robot"] = t.robot
     if t.world is not None:

@@ -61,7 +61,7 @@ SPEC_TRIPLES = PROLOGUE + """SELECT ?root ?prefix ?s ?p ?o WHERE {
 TASKS = PROLOGUE + """SELECT ?task ?name ?objects ?sequence ?source ?g (COUNT(DISTINCT ?seg) AS ?segments) WHERE {
   GRAPH ?g {
     ?task a kx:Task ; kx:name ?name ; kx:objectsOfInterest ?objects ; kx:hasWorkflow ?wf .
-    ?wf kx:sequence ?sequence .
+    OPTIONAL { ?wf kx:sequence ?sequence }
     OPTIONAL { ?task kx:sourceFile ?source }
     OPTIONAL { ?task kx:hasSegment ?seg }
   }

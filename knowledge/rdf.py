@@ -31,9 +31,10 @@ from rdflib.term import Node
 
 from .errors import KnowledgeError
 from .spec import (
-    CONDITION_KINDS, Condition, FrictionSpec, IOSpec, Model, ModelFile, ObjectSpec,
-    PhaseSpec, SegmentSpec, Spec, TaskSpec,
+    Condition, FrictionSpec, IOSpec, Limits, Model, ModelFile, ObjectSpec, PhaseSpec, PlanNode,
+    SegmentSpec, Spec, TaskSpec, task_plan,
 )
+from .vocabulary import COMBINATORS, condition_class, condition_kind_of
 
 KX = Namespace("https://w3id.org/knowexec#")
 SOMA = Namespace("http://www.ease-crc.org/ont/SOMA.owl#")
@@ -46,15 +47,16 @@ MATRIX4 = KX.Matrix4
 KX_INDEX = KX["index"]  # (KX.index would be str.index)
 JSON_DT = RDF.JSON
 
-#: Condition kind (the YAML key) -> its class.
-CONDITION_CLASSES: dict[str, URIRef] = {
-    "attractor_reached": KX.AttractorReached, "force_above": KX.ForceAbove,
-    "force_below": KX.ForceBelow, "position_past": KX.PositionPast,
-    "speed_below": KX.SpeedBelow, "elapsed": KX.Elapsed, "area_at_least": KX.AreaAtLeast,
-    "stable_below": KX.StableBelow, "all": KX.AllOf, "any": KX.AnyOf,
+# Condition classes: one per kind by the rule of ``knowledge.vocabulary.condition_class``
+# (force_above -> kx:ForceAbove; all/any -> kx:AllOf/kx:AnyOf), so any vocabulary's kinds
+# map to RDF and back without a table here.
+
+#: Plan node kind -> its class (all subclasses of kx:PlanNode).
+PLAN_CLASSES: dict[str, URIRef] = {
+    "segment": KX.SegmentNode, "sequence": KX.SequenceNode, "try_in_order": KX.TryInOrderNode,
+    "retry": KX.RetryNode, "repeat_until": KX.RepeatUntilNode, "timeout": KX.TimeoutNode,
 }
-_KIND_OF_CONDITION = {v: k for k, v in CONDITION_CLASSES.items()}
-assert set(CONDITION_CLASSES) == set(CONDITION_KINDS)
+_KIND_OF_PLAN_NODE = {v: k for k, v in PLAN_CLASSES.items()}
 
 #: Object kind -> its class.
 OBJECT_CLASSES: dict[str, URIRef] = {
@@ -165,8 +167,8 @@ class _Writer:
             self.g.add((s, p, o))
 
     def condition(self, iri: URIRef, c: Condition) -> URIRef:
-        self.add(iri, RDF.type, CONDITION_CLASSES[c.kind])
-        if c.kind in ("all", "any"):
+        self.add(iri, RDF.type, condition_class(c.kind))
+        if c.kind in COMBINATORS:
             for k, child in enumerate(c.children):
                 ci = URIRef(f"{iri}/{k}")
                 self.add(iri, KX.hasOperand, ci)
@@ -227,18 +229,26 @@ class _Writer:
         a(iri, KX.objectsOfInterest, _json(list(t.name)))
         a(iri, KX.hasWorkflow, wf)
         a(wf, RDF.type, KX.Workflow)
-        a(wf, KX.sequence, _json([float(x) for x in t.sequence]))
+        if t.plan is None:
+            a(wf, KX.sequence, _json([float(x) for x in t.sequence]))
         ids = {s.id for s in t.segments}
         for k, s in enumerate(t.segments):
             si = task_segment_iri(t.task, s.id)
             a(iri, KX.hasSegment, si)
             a(si, KX_INDEX, _int(k))
             self.segment(si, s)
-        for sid in dict.fromkeys(t.sequence):
-            if sid in ids:
-                a(wf, SOMA.hasStep, task_segment_iri(t.task, sid))
-        if t.sequence and t.sequence[0] in ids:
-            a(wf, SOMA.hasFirstStep, task_segment_iri(t.task, t.sequence[0]))
+        steps = [sid for sid in task_plan(t).segment_ids() if sid in ids]
+        for sid in steps:
+            a(wf, SOMA.hasStep, task_segment_iri(t.task, sid))
+        if steps:
+            a(wf, SOMA.hasFirstStep, task_segment_iri(t.task, steps[0]))
+        if t.plan is not None:
+            a(iri, KX.hasPlan, self.plan_node(URIRef(f"{iri}/plan"), t.plan, t.task))
+        if t.limits is not None:
+            lim = t.limits
+            a(iri, KX.forceLimit, _dbl(lim.force) if lim.force is not None else None)
+            a(iri, KX.speedLimit, _dbl(lim.speed) if lim.speed is not None else None)
+            a(iri, KX.limitDuration, _dbl(lim.duration))
         if t.sequence_direction is not None:
             a(iri, KX.sequenceDirection, _json(dict(t.sequence_direction)))
         if t.phase is not None:
@@ -252,6 +262,26 @@ class _Writer:
         if t.initial_state:
             a(iri, KX.initialState, _json({o: dict(st) for o, st in t.initial_state.items()}))
         a(iri, KX.sourceFile, Literal(str(t.source)) if t.source is not None else None)
+        return iri
+
+    def plan_node(self, iri: URIRef, node: PlanNode, task: str) -> URIRef:
+        a = self.add
+        a(iri, RDF.type, KX.PlanNode)
+        a(iri, RDF.type, PLAN_CLASSES[node.kind])
+        a(iri, KX.nodeName, Literal(node.name) if node.name is not None else None)
+        if node.segment is not None:
+            a(iri, KX.segmentId, _dbl(node.segment))
+            a(iri, KX.runsSegment, task_segment_iri(task, node.segment))
+        if node.stop is not None:
+            a(iri, KX.untilCondition, self.condition(URIRef(f"{iri}/stop"), node.stop))
+        a(iri, KX.cycles, _int(node.cycles) if node.cycles is not None else None)
+        a(iri, KX.times, _int(node.times) if node.times is not None else None)
+        a(iri, KX.seconds, _dbl(node.seconds) if node.seconds is not None else None)
+        for k, child in enumerate(node.children):
+            ci = URIRef(f"{iri}/{k}")
+            a(iri, KX.hasChild, ci)
+            a(ci, KX_INDEX, _int(k))
+            self.plan_node(ci, child, task)
         return iri
 
     def object(self, o: ObjectSpec) -> URIRef:
@@ -389,12 +419,12 @@ class _Reader:
         return [it for _, _, it in keyed]
 
     def condition(self, iri: Node) -> Condition:
-        kinds = [_KIND_OF_CONDITION[t] for t in self.g.objects(iri, RDF.type) if t in _KIND_OF_CONDITION]
+        kinds = [k for k in map(condition_kind_of, self.g.objects(iri, RDF.type)) if k is not None]
         if len(kinds) != 1:
             raise KnowledgeError(f"condition <{iri}> should have exactly one condition class"
                                  f" (kx:ForceAbove, kx:AllOf, ...), found {len(kinds)}")
         kind = kinds[0]
-        if kind in ("all", "any"):
+        if kind in COMBINATORS:
             children = tuple(self.condition(c) for c in self.ordered(iri, KX.hasOperand))
             if not children:
                 raise KnowledgeError(f"condition <{iri}> ({kind}) has no operands")
@@ -442,15 +472,40 @@ class _Reader:
             source=Path(source) if source is not None else None,
         )
 
+    def plan_node(self, iri: Node) -> PlanNode:
+        kinds = [_KIND_OF_PLAN_NODE[t] for t in self.g.objects(iri, RDF.type) if t in _KIND_OF_PLAN_NODE]
+        if len(kinds) != 1:
+            raise KnowledgeError(f"plan node <{iri}> should have exactly one plan node class"
+                                 f" (kx:SequenceNode, kx:SegmentNode, ...), found {len(kinds)}")
+        stop = self.one(iri, KX.untilCondition, required=False)
+        return PlanNode(
+            kind=kinds[0],
+            children=tuple(self.plan_node(c) for c in self.ordered(iri, KX.hasChild)),
+            segment=self.float_(iri, KX.segmentId, required=False),
+            stop=self.condition(stop) if stop is not None else None,
+            cycles=self.int_(iri, KX.cycles, required=False),
+            times=self.int_(iri, KX.times, required=False),
+            seconds=self.float_(iri, KX.seconds, required=False),
+            name=self.lit(iri, KX.nodeName, required=False),
+        )
+
+    def limits(self, iri: Node) -> Limits | None:
+        duration = self.float_(iri, KX.limitDuration, required=False)
+        if duration is None:
+            return None
+        return Limits(self.float_(iri, KX.forceLimit, required=False),
+                      self.float_(iri, KX.speedLimit, required=False), duration)
+
     def task(self, iri: Node) -> TaskSpec:
         wf = self.one(iri, KX.hasWorkflow)
         by = self.json_(iri, KX.phaseBy, required=False)
         stop = self.one(iri, KX.taskStopCondition, required=False)
+        plan = self.one(iri, KX.hasPlan, required=False)
         source = self.lit(iri, KX.sourceFile, required=False)
         return TaskSpec(
             task=self.lit(iri, KX.name),
             name=tuple(self.json_(iri, KX.objectsOfInterest)),
-            sequence=tuple(float(x) for x in self.json_(wf, KX.sequence)),
+            sequence=tuple(float(x) for x in self.json_(wf, KX.sequence, required=False) or ()),
             segments=tuple(self.segment(s) for s in self.ordered(iri, KX.hasSegment)),
             sequence_direction=self.json_(iri, KX.sequenceDirection, required=False),
             phase=(PhaseSpec(by, tuple(float(b) for b in self.json_(iri, KX.phaseBounds)))
@@ -461,6 +516,8 @@ class _Reader:
             world=self.lit(iri, KX.world, required=False),
             initial_state={str(o): {str(k): float(v) for k, v in st.items()}
                            for o, st in (self.json_(iri, KX.initialState, required=False) or {}).items()},
+            plan=self.plan_node(plan) if plan is not None else None,
+            limits=self.limits(iri),
             source=Path(source) if source is not None else None,
         )
 

@@ -13,25 +13,10 @@ from typing import Any
 
 import numpy as np
 
-#: The condition kinds a spec may name, with their argument names. ``all``/``any``
-#: combine a list of conditions (``Condition.children``); the others are leaves.
-CONDITION_KINDS: dict[str, tuple[str, ...]] = {
-    "attractor_reached": ("threshold",),
-    "force_above": ("axis", "value", "frame"),
-    "force_below": ("axis", "value", "frame"),
-    "position_past": ("axis", "value", "object"),
-    "speed_below": ("value", "for"),
-    "elapsed": ("seconds",),
-    "area_at_least": ("object", "value"),
-    "stable_below": ("log_likelihood", "for"),
-    "all": (),
-    "any": (),
-}
-
-
 @dataclass(frozen=True)
 class Condition:
     """A stop / abort / task-stop condition: one kind with its arguments, or all/any of children.
+    The kinds are a vocabulary's (``knowledge.vocabulary``); the grammar is this.
 
     ``args`` holds the YAML arguments as given (e.g. ``{"axis": "z", "value": 5.0}``);
     ``for`` is kept under its YAML name. ``children`` is non-empty only for all/any.
@@ -106,9 +91,58 @@ class PhaseSpec:
     bounds: tuple[float, ...]      # phase i while the value is below bounds[i]
 
 
+#: The kinds of plan node (SPEC-FORMAT, "Plans"): a leaf and five composites.
+PLAN_KINDS = ("segment", "sequence", "try_in_order", "retry", "repeat_until", "timeout")
+
+
+@dataclass(frozen=True)
+class PlanNode:
+    """A node of a task's plan: ``segment`` (a leaf: the segment with id ``segment``),
+    ``sequence`` / ``try_in_order`` (``children``), ``retry`` (``times`` more attempts of its
+    one child), ``repeat_until`` (its child until ``stop``, at most ``cycles``), ``timeout``
+    (its child for at most ``seconds``). ``name`` is optional (shown in kb show and events)."""
+
+    kind: str
+    children: tuple["PlanNode", ...] = ()
+    segment: float | None = None
+    stop: Condition | None = None
+    cycles: int | None = None
+    times: int | None = None
+    seconds: float | None = None
+    name: str | None = None
+
+    def walk(self):
+        """This node and all below it, depth first in order."""
+        yield self
+        for child in self.children:
+            yield from child.walk()
+
+    def segment_ids(self) -> tuple[float, ...]:
+        """The segments the plan runs, in the order they first appear."""
+        return tuple(dict.fromkeys(n.segment for n in self.walk() if n.kind == "segment"))
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The task's safety envelope (``limits:``): force (N, norm) and speed (m/s) limits, and
+    how long (s; YAML ``for``) a force may stay above its limit before the run stops."""
+
+    force: float | None = None
+    speed: float | None = None
+    duration: float = 0.0
+
+    def describe(self) -> str:
+        parts = [f"force {self.force:g} N" if self.force is not None else "",
+                 f"speed {self.speed:g} m/s" if self.speed is not None else ""]
+        return ", ".join(p for p in parts if p) + f" (a force above its limit for {self.duration:g} s stops)"
+
+
 @dataclass(frozen=True)
 class TaskSpec:
-    """Task-level spec (Table 2.2) with the project's additions."""
+    """Task-level spec (Table 2.2) with the project's additions.
+
+    A task gives its plan either in the Table 2.2 form (``sequence``, ``stop``, ``cycles``)
+    or as ``plan`` (SPEC-FORMAT "Plans"); ``task_plan`` gives the plan of either."""
 
     task: str                      # the name users run
     name: tuple[str, ...]          # object(s) of interest (the seed's field name)
@@ -122,6 +156,8 @@ class TaskSpec:
     world: str | None = None
     initial_state: dict[str, dict[str, float]] = field(default_factory=dict)
     # ^ project addition: the objects' state when the task starts, e.g. {drawer: {position: 0.10}}
+    plan: PlanNode | None = None   # the general plan form; None: the Table 2.2 fields above
+    limits: Limits | None = None   # the safety envelope
     source: Path | None = None
 
     def segment(self, segment_id: float) -> SegmentSpec:
@@ -129,6 +165,17 @@ class TaskSpec:
             if s.id == segment_id:
                 return s
         raise KeyError(f"task {self.task!r} has no segment with id {segment_id}")
+
+
+def task_plan(task: TaskSpec) -> PlanNode:
+    """The task's plan: its ``plan:``, or its Table 2.2 fields as
+    ``repeat_until(stop, cycles, sequence(segment...))`` (just the sequence without a stop)."""
+    if task.plan is not None:
+        return task.plan
+    sequence = PlanNode("sequence", tuple(PlanNode("segment", segment=float(i)) for i in task.sequence))
+    if task.stop is None:
+        return sequence
+    return PlanNode("repeat_until", (sequence,), stop=task.stop, cycles=task.cycles)
 
 
 @dataclass(frozen=True)

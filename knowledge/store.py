@@ -42,6 +42,7 @@ from .rdf import (
     path_of_file_graph, specs_to_graph, task_from_rdf, task_iri,
 )
 from .spec import ObjectSpec, SegmentSpec, TaskSpec
+from .vocabulary import ConditionVocabulary, fingerprint, ontology_triples
 from .sparql import QueryResult, Term, as_term, inject_values, values_clause  # noqa: F401 - re-exported
 
 SHIPPED_DIR = Path(__file__).with_name("shipped")
@@ -152,18 +153,30 @@ def _yaml_files(paths: Iterable[str | Path]) -> list[tuple[Path, bool]]:
     return out
 
 
-class KnowledgeBase:
-    """The knowledge base: specs in, typed specs out, runs recorded as episodes."""
+def ontology_graph(vocabulary: ConditionVocabulary) -> Graph:
+    """The ontology: the shipped ``knowexec.ttl`` and the terms of the vocabulary's condition
+    kinds (generated from their declarations: ``knowledge.vocabulary.ontology_triples``)."""
+    g = Graph().parse(ONTOLOGY_FILE, format="turtle")
+    for triple in ontology_triples(vocabulary):
+        g.add(triple)
+    return g
 
-    def __init__(self, backend: Backend, location: str | None = None) -> None:
+
+class KnowledgeBase:
+    """The knowledge base: specs in, typed specs out, runs recorded as episodes.
+
+    ``vocabulary`` says which condition kinds specs may name (``executive.vocabulary``)."""
+
+    def __init__(self, backend: Backend, vocabulary: ConditionVocabulary, location: str | None = None) -> None:
         self.backend = backend
+        self.vocabulary = vocabulary
         self.location = location
         self._ensure_ontology()
 
     # -- opening ---------------------------------------------------------------------------
 
     @classmethod
-    def open(cls, location: str | Path | None = None) -> "KnowledgeBase":
+    def open(cls, location: str | Path | None, vocabulary: ConditionVocabulary) -> "KnowledgeBase":
         """None: ``KNOWEXEC_KB`` or the user data folder; ``":memory:"``: in-memory Oxigraph;
         ``http(s)://...``: a remote SPARQL endpoint; anything else: a folder for a
         persistent Oxigraph store (created if missing)."""
@@ -171,11 +184,11 @@ class KnowledgeBase:
             location = default_location()
         text = str(location)
         if text == ":memory:":
-            return cls(OxigraphBackend(None), text)
+            return cls(OxigraphBackend(None), vocabulary, text)
         if text.startswith(("http://", "https://")):
-            return cls(SparqlEndpointBackend(text), text)
+            return cls(SparqlEndpointBackend(text), vocabulary, text)
         path = Path(text).expanduser()
-        return cls(OxigraphBackend(path), str(path))
+        return cls(OxigraphBackend(path), vocabulary, str(path))
 
     def close(self) -> None:
         self.backend.close()
@@ -190,11 +203,11 @@ class KnowledgeBase:
         """Put the shipped ontology in its named graph if it is missing or changed."""
         if getattr(self.backend, "read_only", False):
             return
-        text = ONTOLOGY_FILE.read_bytes()
+        text = ONTOLOGY_FILE.read_bytes() + fingerprint(self.vocabulary).encode("utf-8")
         digest = Literal(hashlib.sha256(text).hexdigest())
         stored = self.backend.query(Q.ONTOLOGY_HASH, union_default=False).rows
         if not stored or stored[0][0] != digest:
-            g = Graph().parse(data=text.decode("utf-8"), format="turtle")
+            g = ontology_graph(self.vocabulary)
             g.add((ONTOLOGY_GRAPH, KX.contentHash, digest))
             self.backend.replace_graphs({ONTOLOGY_GRAPH: g})
 
@@ -208,7 +221,7 @@ class KnowledgeBase:
         errors: list[SpecError] = []
         for f, explicit in entries:
             try:
-                loaded.append((load_file(f), explicit))
+                loaded.append((load_file(f, self.vocabulary), explicit))
             except SpecError as exc:
                 errors.append(exc)
         if errors:
@@ -348,7 +361,8 @@ class KnowledgeBase:
     def tasks(self) -> list[dict[str, Any]]:
         """One row per task: task, objects, segments, sequence, source."""
         return [{"task": r["name"], "objects": ", ".join(r["objects"]), "segments": r["segments"],
-                 "sequence": ", ".join(f"{x:g}" for x in r["sequence"]), "source": r["source"]}
+                 "sequence": ("(plan)" if r["sequence"] is None else ", ".join(f"{x:g}" for x in r["sequence"])),
+                 "source": r["source"]}
                 for r in self._rows(Q.TASKS)]
 
     def segments(self) -> list[dict[str, Any]]:

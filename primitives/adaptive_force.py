@@ -35,7 +35,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from knowexec.world.interface import Command, Observation
+from knowexec.primitives.base import CARTESIAN_FORCE, ResolvedSegment
+from knowexec.transforms import is_identity_rotation
+from knowexec.world.interface import Command, Observation, Panel
 
 CASES = ("I", "II", "pd")
 
@@ -76,22 +78,29 @@ class AdaptiveGains:
     friction basis to zero while |x'| is below it (the dead-zone modification of robust
     adaptive control, not in the seed). With a noisy velocity, sign(x') flips at rest,
     so the command dithers by +-theta^_0 and theta^ drifts (E[sign(n) n] > 0).
+    ``adaptation_deadband`` (m/s): 0 is the seed's law exactly; a positive value suspends
+    the update laws 1.7a/b while the slide is at rest *and* meant to be (|x'| and |x'_d|
+    both below it), so sensor noise at rest cannot drive the estimates (the dead zone on
+    adaptation of Peterson & Narendra 1982, not in the seed). The law is unchanged while
+    the slide moves or is meant to (a stuck drawer with x'_d > 0 still adapts: that is how
+    it breaks free). Set it above the sensed speed's noise at rest.
     """
 
-    gamma: Any = 100.0
+    gamma: float | tuple[float, float, float, float] = 100.0
     omega_m: float = 300.0
     omega: float = 20.0
     k2: float = 5.0
     mass_estimate0: float = 1.0
-    theta0: Any = (0.0, 0.0, 0.0, 0.0)
+    theta0: float | tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     fixed_stiffness: float | None = None
     mass_min: float | None = None
     velocity_deadband: float = 0.0
+    adaptation_deadband: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "gamma", _four(self.gamma, "gamma"))
-        if not self.velocity_deadband >= 0.0:
-            raise ValueError("velocity_deadband must be >= 0")
+        if not self.velocity_deadband >= 0.0 or not self.adaptation_deadband >= 0.0:
+            raise ValueError("velocity_deadband and adaptation_deadband must be >= 0")
         object.__setattr__(self, "theta0", _four(self.theta0, "theta0"))
         if min(self.gamma) < 0.0 or self.omega_m < 0.0 or self.k2 < 0.0:
             raise ValueError("gamma, omega_m and k2 must be >= 0")
@@ -285,11 +294,16 @@ class AdaptiveForceController:
             return float(g.fixed_stiffness)
         return self.m_hat * g.omega * g.omega
 
-    def _adapt(self, h: float, xd_ddot: float, psi: tuple[float, ...], e_dot: float) -> None:
+    def _adapt(self, h: float, xd_dot: float, xd_ddot: float, v: float, psi: tuple[float, ...],
+               e_dot: float) -> None:
         """Integrate eq. 1.7a/1.7b over the tick interval h (trapezoidal rule)."""
         g = self.gains
-        rate_m = -g.omega_m * xd_ddot * e_dot                            # eq. 1.7a
-        rate_theta = [-gi * p * e_dot for gi, p in zip(g.gamma, psi)]    # eq. 1.7b
+        band = g.adaptation_deadband
+        if band and abs(v) < band and abs(xd_dot) < band:                # at rest, meant to be
+            rate_m, rate_theta = 0.0, [0.0, 0.0, 0.0, 0.0]
+        else:
+            rate_m = -g.omega_m * xd_ddot * e_dot                        # eq. 1.7a
+            rate_theta = [-gi * p * e_dot for gi, p in zip(g.gamma, psi)]  # eq. 1.7b
         if self._started and h > 0.0:
             half = 0.5 * h
             self.m_hat += half * (self._rate_m + rate_m)
@@ -308,7 +322,7 @@ class AdaptiveForceController:
         e = x - x_d                                                   # eq. 1.3a
         e_dot = v - xd_dot                                            # eq. 1.3b
         psi = friction_basis(v) if abs(v) >= self.gains.velocity_deadband else _ZERO_BASIS  # eq. 1.5
-        self._adapt(h, xd_ddot, psi, e_dot)
+        self._adapt(h, xd_dot, xd_ddot, v, psi, e_dot)
         th = self.theta
         k = self.stiffness()
         m_hat = self.m_hat
@@ -390,6 +404,36 @@ def _unit3(value: Any, what: str) -> tuple[float, float, float]:
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
+@dataclass(frozen=True)
+class SlideForceParameters(AdaptiveGains):
+    """The ``parameters:`` of ``open_drawer`` / ``close_drawer``: the case, the gains of
+    eq. 1.6/1.7 (``AdaptiveGains``), and the Case-I policy or the PD baseline's gains."""
+
+    case: str = "I"
+    lqr: LqrOptions | None = None
+    pd: PdGains | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.case not in CASES:
+            raise ValueError(f"unknown case {self.case!r}; known cases: {', '.join(CASES)}")
+
+    def gains(self) -> AdaptiveGains:
+        return AdaptiveGains(**{f.name: getattr(self, f.name) for f in fields(AdaptiveGains)})
+
+
+#: The plots of Figures 1.3-1.6: (panel, ((trace column, legend), ...)).
+PANELS = (
+    Panel("position (m)", (("x", "x"), ("x_d", "x_d (desired)"), ("true_q", "q (true)"))),
+    Panel("force (N)", (("feedforward", "feed-forward m^x''_d + Psi^T theta^"), ("feedback", "feedback -K e"),
+                        ("energy_damping", "energy damping -K2 E~ e'"), ("u", "u (command)"))),
+    Panel("mass estimate m^ (kg)", (("m_hat", "m^"),)),
+    Panel("friction estimates theta^", (("theta_0", "Coulomb sign(x')"), ("theta_1", "viscous x'"),
+                                        ("theta_2", "drag x'|x'|"), ("theta_3", "sqrt |x'| sign(x')"))),
+    Panel("energy E~_c (J)", (("E_tilde", "E~_c"),)),
+)
+
+
 class SlideForcePrimitive:
     """Adaptive force control along a slide's axis (base of open/close drawer).
 
@@ -400,6 +444,11 @@ class SlideForcePrimitive:
 
     name = "slide_force"
     default_goal = 0.0
+    Parameters = SlideForceParameters
+    output = CARTESIAN_FORCE
+    object_kinds = ("drawer", "tray")
+    signals = INTERNAL_KEYS
+    plot_panels = PANELS
 
     def __init__(self, axis: Any, origin: Any = (0.0, 0.0, 0.0), goal: float | None = None,
                  case: str = "I", gains: AdaptiveGains | Mapping[str, Any] | None = None,
@@ -417,6 +466,27 @@ class SlideForcePrimitive:
                                           _coerce(LqrOptions, lqr), _coerce(PdGains, pd))
         self.status: str | None = None
         self._t = None
+
+    @classmethod
+    def from_segment(cls, segment: ResolvedSegment) -> "SlideForcePrimitive":
+        """Along the slide's x axis to the attractor's x translation: the attractor's rotation
+        must be the identity and its y, z translations 0 (the end effector is on the handle)."""
+        if not is_identity_rotation(segment.attractor_local[:3, :3]):
+            raise ValueError(f"{cls.name} moves along the slide only; its attractor's rotation must be the "
+                             "identity (the end effector is attached rigidly to the handle)")
+        offset = segment.attractor_local[:3, 3]
+        if abs(offset[1]) > 1e-9 or abs(offset[2]) > 1e-9:
+            raise ValueError(f"{cls.name} moves along the slide's x axis; the attractor's y and z "
+                             f"translations must be 0, got {offset[1]:g}, {offset[2]:g}")
+        p: SlideForceParameters = segment.parameters
+        pose = segment.object_pose
+        return cls(axis=pose[:3, 0], origin=pose[:3, 3], goal=float(offset[0]), case=p.case,
+                   gains=p.gains(), lqr=p.lqr, pd=p.pd)
+
+    @property
+    def force_axis(self) -> tuple[float, float, float]:
+        """The direction this primitive pushes along (an arm leaves it compliant)."""
+        return self.axis
 
     def _project(self, obs: Observation) -> tuple[float, float]:
         px, py, pz = obs.position.tolist()

@@ -45,7 +45,8 @@ from typing import Any
 
 import numpy as np
 
-from knowexec.world.interface import ArmState, Command, Observation, rotation_error
+from knowexec.transforms import as_rigid, rotation_error
+from knowexec.world.interface import ArmState, Command, Observation
 
 N_JOINTS = 7
 # Published LWR 4 values (DESIGN.md): DH lengths (m), joint and torque limits.
@@ -71,15 +72,7 @@ _REORDER = np.array([3, 4, 5, 0, 1, 2])   # DART [omega; v] -> [v; omega]
 # -- small pose helpers --------------------------------------------------------------
 def _as_pose(pose: Any, what: str = "pose") -> tuple[tuple[float, ...], ...]:
     """A 4x4 rigid transform as a tuple of row tuples (hashable, immutable)."""
-    m = np.asarray(pose, dtype=float)
-    if m.shape != (4, 4):
-        raise ValueError(f"{what} must be a 4x4 matrix, got shape {m.shape}")
-    r = m[:3, :3]
-    if not np.allclose(r @ r.T, np.eye(3), atol=1e-6) or np.linalg.det(r) < 0.0:
-        raise ValueError(f"{what} rotation must be orthonormal with determinant +1")
-    if not np.allclose(m[3], (0.0, 0.0, 0.0, 1.0)):
-        raise ValueError(f"{what} last row must be [0, 0, 0, 1]")
-    return tuple(tuple(float(v) for v in row) for row in m)
+    return tuple(tuple(float(v) for v in row) for row in as_rigid(pose, what))
 
 
 def _identity_pose() -> tuple[tuple[float, ...], ...]:
@@ -572,7 +565,8 @@ class ArmWorld:
     def observe(self) -> Observation:
         s = self.arm.state(self._applied)
         return Observation(t=self.t, position=s.tool_pose[:3, 3].copy(),
-                           velocity=s.tool_twist[:3].copy(), force=-s.wrench[:3], arm=s)
+                           velocity=s.tool_twist[:3].copy(), force=-s.wrench[:3], arm=s,
+                           orientation=s.tool_pose[:3, :3])
 
     def truth(self) -> dict[str, float]:
         """True state after the last step: TCP position/velocity, the external wrench,

@@ -20,8 +20,8 @@ import numpy as np
 
 from knowexec.transforms import rotation_error
 from knowexec.world.arm import ArmParams, LwrArm, handle_grip
-from knowexec.world.interface import Command, Observation, ObjectState
-from knowexec.world.slide import NO_NOISE, SensorNoise, SlideParams, SlideWorld
+from knowexec.world.interface import EE_COLUMNS, Command, ObjectState, Observation, Panel
+from knowexec.world.slide import NO_NOISE, TRUTH, SensorNoise, SlideParams, SlideWorld
 
 
 @dataclass(frozen=True)
@@ -68,8 +68,18 @@ def grip_pose(slide: SlideParams, q: float) -> np.ndarray:
     return out
 
 
+#: What the arm's grip adds to the slide's true state (``truth``), traced as ``true_<name>``.
+GRIP_TRUTH = ("grip_force", "grip_stretch")
+
+
 class ArmSlideWorld:
-    """An LWR holding the handle of a drawer or tray: the house world protocol with an arm."""
+    """An LWR holding the handle of a drawer or tray: the ``World`` protocol with an arm."""
+
+    robot = "lwr"
+    command_interface = "joint_torques"
+    senses = frozenset({"position", "velocity", "force", "orientation"})
+    trace_columns = EE_COLUMNS + tuple(f"true_{n}" for n in TRUTH + GRIP_TRUTH)
+    plot_panels: tuple[Panel, ...] = ()
 
     def __init__(self, params: SlideParams, *, arm: ArmParams | None = None,
                  grip: GripParams = GripParams(), dt: float = 0.001, delay_ticks: int = 1,
@@ -149,11 +159,26 @@ class ArmSlideWorld:
         return Observation(t=self.t, position=p, velocity=v, force=-s.wrench[:3],
                            objects={self.params.name: ObjectState(
                                pose=self._slide_pose, joint_position=self.slide.q,
-                               joint_velocity=self.slide.v)}, arm=s)
+                               joint_velocity=self.slide.v)}, arm=s, orientation=s.tool_pose[:3, :3])
+
+    def _grip_values(self) -> list[float]:
+        """The grip's force on the handle along the slide (N) and its stretch (m)."""
+        pose = self.arm.tool_pose()
+        stretch = self._grip_origin + self.slide.q * self._axis - pose[:3, 3]
+        return [float(-self._wrench[:3] @ self._axis), float(np.linalg.norm(stretch))]
 
     def truth(self) -> dict[str, float]:
         out = self.slide.truth()
-        out["grip_force"] = float(-self._wrench[:3] @ self._axis)   # on the handle, along the slide
-        pose = self.arm.tool_pose()
-        out["grip_stretch"] = float(np.linalg.norm(self._grip_origin + out["q"] * self._axis - pose[:3, 3]))
+        out.update(zip(GRIP_TRUTH, self._grip_values()))
         return out
+
+    def trace_values(self, obs: Observation, command: Command) -> list[float]:
+        return [*obs.position.tolist(), *obs.velocity.tolist(), *obs.force.tolist(),
+                *command.force.tolist(), *self.slide._truth_values(), *self._grip_values()]
+
+    def perceive(self) -> None:
+        """No slow percepts: no camera here."""
+
+    def hold_command(self, obs: Observation) -> Command:
+        """Hold still: gravity compensation with joint damping (tau = g(q) - D q')."""
+        return Command(joint_torques=self.arm.hand_guiding_torques())

@@ -28,7 +28,7 @@ from knowexec.world.camera import (
     top_view_camera,
 )
 from knowexec.world.dough import DoughParams, HeightFieldDough, PinContact, RollingPin
-from knowexec.world.interface import Command, ObjectState, Observation
+from knowexec.world.interface import EE_COLUMNS, Command, ObjectState, Observation, Panel
 from knowexec.world.perception import DoughPercept, detect_dough
 
 _GRAVITY = (0.0, 0.0, -9.81)
@@ -69,14 +69,27 @@ def pin_pose(position: np.ndarray, pin_axis_xy: np.ndarray) -> np.ndarray:
     return pose
 
 
+#: The true state the dough table reports (``truth``), traced as ``true_<name>``.
+TRUTH = ("t", "tcp_x", "tcp_y", "tcp_z", "pin_fx", "pin_fy", "pin_fz", "contact_area", "flowed_volume")
+
+
 class DoughTableWorld:
     """An LWR rolling a plastic dough on a table, watched by a top camera.
 
-    Implements the house world protocol (``observe``, ``step``, ``truth``, ``t``, ``dt``)
-    with ``Command.joint_torques``; ``set_hand_wrench`` lets a simulated teacher push the
-    wrist (above the F/T sensor) while the arm is in hand-guiding mode; ``look`` takes a
-    picture and perceives the dough.
+    Implements the ``World`` protocol with ``Command.joint_torques``; ``set_hand_wrench``
+    lets a simulated teacher push the wrist (above the F/T sensor) while the arm is in
+    hand-guiding mode; ``look`` (``perceive``) takes a picture and perceives the dough.
     """
+
+    robot = "lwr"
+    command_interface = "joint_torques"
+    senses = frozenset({"position", "velocity", "force", "orientation", "area"})
+    trace_columns = EE_COLUMNS + tuple(f"true_{n}" for n in TRUTH)
+    plot_panels = (
+        Panel("pin height (m)", (("true_tcp_z", "TCP z (true)"),)),
+        Panel("dough on the pin (N)", (("true_pin_fx", "f_x"), ("true_pin_fy", "f_y"), ("true_pin_fz", "f_z"))),
+        Panel("contact area (m^2)", (("true_contact_area", "pin-dough contact"),)),
+    )
 
     def __init__(self, params: DoughTableParams = DoughTableParams()) -> None:
         import dartpy as dart  # local: importing the module stays cheap
@@ -179,18 +192,28 @@ class DoughTableWorld:
             objects["dough"] = ObjectState(pose=self.percept.frame, area=self.percept.area)
         return Observation(t=self.t, position=s.tool_pose[:3, 3].copy(),
                            velocity=s.tool_twist[:3].copy(), force=-s.wrench[:3],
-                           objects=objects, arm=s)
+                           objects=objects, arm=s, orientation=s.tool_pose[:3, :3])
+
+    def _truth_values(self) -> list[float]:
+        c = self._contact
+        return [self.t, *self._pose[:3, 3].tolist(), *c.force.tolist(), float(c.contact_area),
+                float(c.flowed_volume)]
 
     def truth(self) -> dict[str, float]:
         """True state of the last step: TCP, the dough's force on the pin, the dough."""
-        p = self._pose[:3, 3]
-        c = self._contact
-        out = {"t": self.t}
-        out.update({f"tcp_{a}": float(v) for a, v in zip("xyz", p)})
-        out.update({f"pin_f{a}": float(v) for a, v in zip("xyz", c.force)})
-        out["contact_area"] = float(c.contact_area)
-        out["flowed_volume"] = float(c.flowed_volume)
-        return out
+        return dict(zip(TRUTH, self._truth_values()))
+
+    def trace_values(self, obs: Observation, command: Command) -> list[float]:
+        return [*obs.position.tolist(), *obs.velocity.tolist(), *obs.force.tolist(),
+                *command.force.tolist(), *self._truth_values()]
+
+    def perceive(self) -> None:
+        """Look at the dough (a picture and its perception; Section 2.2)."""
+        self.look()
+
+    def hold_command(self, obs: Observation) -> Command:
+        """Hold still: gravity compensation with joint damping (tau = g(q) - D q')."""
+        return Command(joint_torques=self.arm.hand_guiding_torques())
 
     # -- the camera -------------------------------------------------------------------------
     def capture(self) -> np.ndarray:

@@ -1,19 +1,26 @@
-"""The small observation/command interface between a world and the primitives acting in it.
+"""The interface between a world and what acts in it: the ``World`` protocol, observations,
+commands, and the trace columns and plot panels a world supplies.
 
 A world produces an ``Observation`` every control tick and consumes a ``Command``.
 Primitives import only these types from ``world`` (DESIGN.md: primitives see the world
-only through this interface); the executive owns the loop that passes them.
+only through this interface); the executive owns the loop that passes them and knows a
+world only through ``World``. Observations carry per-effector state: the task-frame end
+effector (``position``, ``velocity``, ``force``, ``orientation``), an arm (``ArmState``),
+a hand (``HandState``: per fingertip its pose, contact, force and tactile array), so a
+new kind of robot adds state without touching the executive.
+
+Observations and commands are made every tick: they are slotted dataclasses (a frozen
+one costs ~5x as much to build); treat them as read-only.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-from knowexec.transforms import rotation_error  # noqa: F401  re-exported: world/arm.py imports it here
 
-
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ObjectState:
     """What the world reports of one object of interest."""
 
@@ -23,7 +30,7 @@ class ObjectState:
     area: float | None = None        # dough: top-view area (m^2)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ArmState:
     """What an arm reports every tick (world frame, SI), enough for a torque-level controller.
 
@@ -47,12 +54,33 @@ class ArmState:
     q_upper: np.ndarray              # (n,)
 
 
-@dataclass(frozen=True)
-class Observation:
-    """Sensed state of the end effector (world frame, SI) at time ``t``.
+@dataclass(slots=True)
+class FingertipState:
+    """One fingertip of a hand: where it is, whether and how hard it touches, what it feels."""
 
-    ``position``/``velocity``/``force`` are what the sensors report, with their noise;
-    ``force`` is the interaction force the end effector exerts on the object (N).
+    pose: np.ndarray                 # (4, 4) fingertip frame in the world
+    contact: bool                    # touching something
+    force: np.ndarray                # (3,) N, contact force on the fingertip (world frame)
+    tactile: np.ndarray | None = None   # the tactile array's channels (e.g. 19 BioTac electrodes)
+
+
+@dataclass(slots=True)
+class HandState:
+    """What a hand reports every tick: its joints and its fingertips by name."""
+
+    q: np.ndarray                    # (n,) rad
+    dq: np.ndarray                   # (n,) rad/s
+    fingertips: dict[str, FingertipState] = field(default_factory=dict)
+
+
+@dataclass(slots=True)
+class Observation:
+    """Sensed state at time ``t`` (world frame, SI).
+
+    ``position``/``velocity``/``force`` are the task frame's end effector (the TCP) as the
+    sensors report it, with their noise; ``force`` is the interaction force it exerts on the
+    object (N). ``orientation`` is the TCP's rotation (3x3), None for a bare end effector
+    that keeps the world's. ``arm`` / ``hand``: the state of those effectors, if any.
     """
 
     t: float
@@ -61,16 +89,75 @@ class Observation:
     force: np.ndarray                # (3,) N
     objects: dict[str, ObjectState] = field(default_factory=dict)
     arm: ArmState | None = None      # set by worlds with an arm (None for a bare end effector)
+    hand: HandState | None = None    # set by worlds with a hand
+    orientation: np.ndarray | None = None   # (3, 3) TCP rotation in the world
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Command:
     """What a primitive asks of the robot for the next control tick.
 
-    ``force`` is the Cartesian force (N, world frame) the end effector applies. A world
-    with an arm takes ``joint_torques`` instead (what a torque-level controller such as
-    the Cartesian impedance controller computes); it refuses a command without them.
+    ``force`` is the Cartesian force (N, world frame) the end effector applies; ``velocity``
+    the TCP velocity (m/s) a motion primitive commands; a torque-controlled arm takes
+    ``joint_torques`` (what a torque-level controller such as the Cartesian impedance
+    controller computes) and refuses a command without them.
     """
 
     force: np.ndarray = field(default_factory=lambda: np.zeros(3))   # (3,) N
     joint_torques: np.ndarray | None = None                         # (n,) N m
+    velocity: np.ndarray | None = None                               # (3,) m/s
+
+
+@dataclass(frozen=True)
+class Panel:
+    """A plot panel: its label and the trace columns it draws, ``((column, legend), ...)``."""
+
+    label: str
+    series: tuple[tuple[str, str], ...]
+
+
+#: The sensed end effector and the command, as trace columns (``ee_trace_values``).
+EE_COLUMNS = ("pos_x", "pos_y", "pos_z", "vel_x", "vel_y", "vel_z",
+              "force_x", "force_y", "force_z", "cmd_x", "cmd_y", "cmd_z")
+
+
+def ee_trace_values(obs: Observation, command: Command) -> list[float]:
+    """The values of ``EE_COLUMNS`` for one tick."""
+    return [*obs.position.tolist(), *obs.velocity.tolist(), *obs.force.tolist(), *command.force.tolist()]
+
+
+class World(Protocol):
+    """What the executive needs of a world (a scene with its robot and objects).
+
+    ``robot`` names the robot; ``command_interface`` the commands it takes
+    (``cartesian_force``, ``joint_torques``, ...); ``senses`` what it can sense (``position``,
+    ``velocity``, ``force``, ``orientation``, ``area``, ``tactile``, ...), checked when a
+    condition is compiled. ``trace_columns`` / ``trace_values`` are the world's part of
+    every trace row (what it senses, the command, its true state); ``plot_panels`` how to
+    plot them. ``perceive`` refreshes slow percepts (a camera) the observations then carry;
+    ``hold_command`` holds the robot still (zero motion, gravity compensated).
+    """
+
+    robot: str
+    command_interface: str
+    senses: frozenset[str]
+    trace_columns: tuple[str, ...]
+    plot_panels: tuple[Panel, ...]
+
+    @property
+    def t(self) -> float: ...
+
+    @property
+    def dt(self) -> float: ...
+
+    def step(self, command: Command) -> None: ...
+
+    def observe(self) -> Observation: ...
+
+    def perceive(self) -> None: ...
+
+    def truth(self) -> dict[str, float]: ...
+
+    def trace_values(self, obs: Observation, command: Command) -> list[float]: ...
+
+    def hold_command(self, obs: Observation) -> Command: ...

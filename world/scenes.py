@@ -1,102 +1,193 @@
-"""Named scenes: build a world from its name, its objects of interest and its robot.
+"""Named scenes and the robots in them: one way to build each world.
 
-``build_scene(name, objects, robot=..., **options)``: ``objects`` maps object names to
-their parameters (``SlideParams`` for the slide scenes, ``DoughParams`` for the dough
-table), ``robot`` is one of the scene's robots (``ROBOTS[name]``, the first is the
-default), ``options`` go to the world's constructor (for ``SlideWorld``: ee_mass, dt,
-delay_ticks, noise, seed, initial_position; ``ArmSlideWorld`` the same but ee_mass, plus
-arm and grip). ``example_objects(name)`` gives a ready set of objects per scene.
+A ``Scene`` declares, once: its name, the robots it can hold (the first is the default)
+and how each builds the world, the object kinds it takes, and the mapping from an object
+description (a knowledge-base object spec, read by attribute: ``object``, ``kind``,
+``pose``, ``mass``, ``load``, ``friction``, ``travel``, ``extra``) to the world's own
+parameters. ``run``, ``demo record`` and the benchmarks all build worlds through it:
 
-Robots: ``point`` is the seed's Appendix A simulation, a point end effector of mass
-``ee_mass`` rigidly on the handle taking Cartesian force commands; ``lwr`` is the
-7-joint KUKA LWR 4 model (``world.arm``), torque controlled.
+* ``scene.world(objects, robot=..., seed=..., initial_state=..., **options)`` from object
+  descriptions (what the executive does), or
+* ``build_scene(name, params, robot=..., **options)`` from world parameters
+  (``SlideParams``, ``PlacedDough``; what tests and scripts do).
+
+A ``Robot`` declares the command interface it takes (``cartesian_force`` for the seed's
+Appendix A point end effector, ``joint_torques`` for the LWR): a primitive commanding
+something else reaches it through an adapter (``knowexec.primitives.adapters``).
+Mistakes raise ``SceneError`` (a ValueError) naming the object and field.
 """
 from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
-from knowexec.world.slide import SlideParams, SlideWorld
+from .arm_slide import ArmSlideWorld
+from .dough import DoughParams
+from .dough_table import DoughTableParams, DoughTableWorld
+from .slide import SlideParams, SlideWorld
 
 
-def _slide_scene(kind: str) -> Callable[..., Any]:
-    def build(objects: Mapping[str, Any], robot: str = "point", **options: Any) -> Any:
-        if len(objects) != 1:
-            raise ValueError(f"a {kind} scene holds exactly one object, got "
-                             f"{len(objects)}: {sorted(objects)}")
-        (key, params), = objects.items()
-        if not isinstance(params, SlideParams):
-            raise ValueError(f"object {key!r}: expected SlideParams, got "
-                             f"{type(params).__name__}")
-        if params.kind != kind:
-            raise ValueError(f"object {key!r} is a {params.kind!r}; this scene needs a "
-                             f"{kind!r}")
-        if params.name != key:
-            raise ValueError(f"object key {key!r} differs from its name {params.name!r}")
-        if robot == "lwr":
-            from knowexec.world.arm_slide import ArmSlideWorld
-            cls: type = ArmSlideWorld
-        else:
-            cls = SlideWorld
-        _check_options(cls, options)
-        return cls(params, **options)
-
-    return build
+class SceneError(ValueError):
+    """A scene cannot be built as asked (names the scene, object or field)."""
 
 
-def _dough_scene(objects: Mapping[str, Any], robot: str = "lwr", **options: Any) -> Any:
-    from knowexec.world.dough import DoughParams
-    from knowexec.world.dough_table import DoughTableParams, DoughTableWorld
+@dataclass(frozen=True)
+class Robot:
+    """A robot a scene can hold: the command interface it takes, and what it is."""
 
-    if len(objects) != 1:
-        raise ValueError(f"the dough table holds exactly one dough, got {len(objects)}: {sorted(objects)}")
-    (key, spec), = objects.items()
-    dough, xy, table_z = spec if isinstance(spec, tuple) else (spec, (0.55, 0.0), 0.0)
-    if not isinstance(dough, DoughParams):
-        raise ValueError(f"object {key!r}: expected DoughParams, got {type(dough).__name__}")
-    allowed = {"seed", "dt", "image_noise_std", "camera_height", "home"}
-    unknown = set(options) - allowed
+    name: str
+    accepts: str                    # "cartesian_force" | "joint_torques" | ...
+    doc: str
+
+
+ROBOTS: Mapping[str, Robot] = {r.name: r for r in (
+    Robot("point", "cartesian_force",
+          "the seed's Appendix A simulation: an end effector of ee_mass (1 kg) rigidly on the handle, "
+          "taking Cartesian force commands"),
+    Robot("lwr", "joint_torques",
+          "the 7-joint KUKA LWR 4 model (published DH lengths, limits, 16 kg, wrist F/T sensor), "
+          "torque controlled"),
+)}
+
+
+@dataclass(frozen=True)
+class PlacedDough:
+    """A dough on the table: its material and where it lies (robot base frame)."""
+
+    params: Any                     # world.dough.DoughParams
+    xy: tuple[float, float] = (0.55, 0.0)
+    table_z: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A named scene: its robots (name -> builder of the world), object kinds and mappings."""
+
+    name: str
+    doc: str
+    object_kinds: tuple[str, ...]
+    robots: Mapping[str, Any]                         # robot -> make(params, **options) -> world
+    params_of: Callable[[Any], Any]                   # object description -> world parameters
+    examples: Callable[[], dict[str, Any]]
+    check: Callable[[Mapping[str, Any]], None] = lambda params: None
+    state_options: Callable[[Mapping[str, Mapping[str, float]], Mapping[str, Any]], dict[str, Any]] = \
+        lambda state, params: _no_state(state)
+
+    @property
+    def default_robot(self) -> str:
+        return next(iter(self.robots))
+
+    def build(self, params: Mapping[str, Any] | None = None, robot: str | None = None, **options: Any) -> Any:
+        """The world holding ``params`` (world parameters; default the examples), run by ``robot``."""
+        robot = robot or self.default_robot
+        if robot not in self.robots:
+            raise SceneError(f"scene {self.name} has no robot {robot!r}; its robots: {', '.join(self.robots)}")
+        params = self.examples() if params is None else params
+        self.check(params)
+        make = self.robots[robot]
+        _check_options(make, options)
+        return make(params, **options)
+
+    def world(self, objects: Mapping[str, Any], robot: str | None = None, *, seed: int = 0,
+              initial_state: Mapping[str, Mapping[str, float]] | None = None, **options: Any) -> Any:
+        """The world of this scene from object descriptions (knowledge-base object specs)."""
+        wrong = [f"{n} is a {o.kind}" for n, o in objects.items() if o.kind not in self.object_kinds]
+        if wrong:
+            raise SceneError(f"world {self.name} holds objects of kind {', '.join(self.object_kinds)}; "
+                             + "; ".join(wrong))
+        params = {n: self.params_of(o) for n, o in objects.items()}
+        options.update(self.state_options(initial_state or {}, params))
+        return self.build(params, robot, seed=seed, **options)
+
+
+def _no_state(state: Mapping[str, Any]) -> dict[str, Any]:
+    if state:
+        raise SceneError(f"this scene takes no initial_state (got {dict(state)})")
+    return {}
+
+
+def _check_options(make: Any, options: Mapping[str, Any]) -> None:
+    """Options a world builder takes: its ``options`` attribute, else its keyword parameters."""
+    allowed = getattr(make, "options", None)
+    if allowed is None:
+        allowed = set(inspect.signature(make).parameters) - {"params"}
+    unknown = set(options) - set(allowed)
     if unknown:
-        raise ValueError(f"unknown scene option(s) {sorted(unknown)}; known: {sorted(allowed)}")
-    return DoughTableWorld(DoughTableParams(dough=dough, dough_xy=xy, table_z=table_z, **options))
+        raise SceneError(f"unknown scene option(s) {sorted(unknown)}; known: {sorted(allowed)}")
 
 
-def _check_options(cls: type, options: Mapping[str, Any]) -> None:
-    allowed = set(inspect.signature(cls).parameters) - {"params"}
-    unknown = set(options) - allowed
-    if unknown:
-        raise ValueError(f"unknown scene option(s) {sorted(unknown)}; known: {sorted(allowed)}")
+def _where(obj: Any) -> str:
+    source = getattr(obj, "source", None)
+    return f"object {obj.object}" + (f" ({source})" if source else "")
 
 
-SCENES: dict[str, Callable[..., Any]] = {
-    "drawer_cabinet": _slide_scene("drawer"),
-    "printer": _slide_scene("tray"),
-    "dough_table": _dough_scene,
-}
+# ----------------------------------------------------------------------------- the slide scenes
 
-#: The robots each scene can hold; the first is the default.
-ROBOTS: dict[str, tuple[str, ...]] = {
-    "drawer_cabinet": ("point", "lwr"),
-    "printer": ("point", "lwr"),
-    "dough_table": ("lwr",),
-}
+def slide_params(obj: Any) -> SlideParams:
+    """A drawer/tray object description as the world's ``SlideParams``."""
+    missing = [f for f in ("mass", "friction", "travel") if getattr(obj, f) is None]
+    if missing:
+        raise SceneError(f"{_where(obj)}: a {obj.kind} needs {', '.join(missing)}; add them to its spec")
+    kwargs: dict[str, Any] = {}
+    contact = obj.extra.get("closing_contact")   # shape checked by the spec loader
+    if contact is not None:
+        kwargs["closing_contact"] = float(contact["force"])
+        if "zone" in contact:
+            kwargs["closing_contact_zone"] = float(contact["zone"])
+    f = obj.friction
+    try:
+        return SlideParams(name=obj.object, kind=obj.kind, pose=obj.pose, mass=obj.mass, load=obj.load,
+                           static_friction=f.static, coulomb_friction=f.coulomb, viscous=f.viscous,
+                           stribeck_velocity=f.stribeck_velocity, travel=obj.travel, **kwargs)
+    except ValueError as exc:
+        raise SceneError(f"{_where(obj)}: {exc}") from None
 
 
-def build_scene(name: str, objects: Mapping[str, Any] | None = None, robot: str | None = None,
-                **options: Any) -> Any:
-    """The world of scene ``name`` holding ``objects`` (default: its example objects),
-    run by ``robot`` (default: the scene's first robot)."""
-    if name not in SCENES:
-        raise KeyError(f"unknown scene {name!r}; known scenes: {', '.join(sorted(SCENES))}")
-    robot = robot or ROBOTS[name][0]
-    if robot not in ROBOTS[name]:
-        raise ValueError(f"scene {name} has no robot {robot!r}; its robots: {', '.join(ROBOTS[name])}")
-    if objects is None:
-        objects = example_objects(name)
-    return SCENES[name](objects, robot=robot, **options)
+def _slide_check(kind: str) -> Callable[[Mapping[str, Any]], None]:
+    def check(params: Mapping[str, Any]) -> None:
+        if len(params) != 1:
+            raise SceneError(f"a {kind} scene holds exactly one object, got {len(params)}: {sorted(params)}")
+        (key, p), = params.items()
+        if not isinstance(p, SlideParams):
+            raise SceneError(f"object {key!r}: expected SlideParams, got {type(p).__name__}")
+        if p.kind != kind:
+            raise SceneError(f"object {key!r} is a {p.kind!r}; this scene needs a {kind!r}")
+        if p.name != key:
+            raise SceneError(f"object key {key!r} differs from its name {p.name!r}")
+    return check
+
+
+def _slide_state(state: Mapping[str, Mapping[str, float]], params: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name, values in state.items():
+        if name not in params or set(values) - {"position"}:
+            raise SceneError(f"initial_state may give the 'position' (m) of the task's drawers and trays "
+                             f"({', '.join(params)}); got {name}: {dict(values)}")
+        out["initial_position"] = float(values["position"])
+    return out
+
+
+def _one(params: Mapping[str, Any]) -> Any:
+    return next(iter(params.values()))
+
+
+class _Maker:
+    """Builds a world class from the scene's one object; ``options`` are its keyword arguments."""
+
+    def __init__(self, world_cls: type, to_args: Callable[[Any], dict[str, Any]] | None = None,
+                 option_names: frozenset[str] | None = None) -> None:
+        self.world_cls, self.to_args = world_cls, to_args
+        self.options = option_names if option_names is not None else \
+            frozenset(inspect.signature(world_cls).parameters) - {"params"}
+
+    def __call__(self, params: Mapping[str, Any], **options: Any) -> Any:
+        if self.to_args is None:
+            return self.world_cls(_one(params), **options)
+        return self.world_cls(**self.to_args(_one(params)), **options)
 
 
 def _pose(x: float, y: float, z: float) -> np.ndarray:
@@ -120,13 +211,70 @@ def example_tray(load: float = 0.0) -> SlideParams:
                        closing_contact_zone=0.015)
 
 
+# ----------------------------------------------------------------------------- the dough table
+
+def dough_placement(obj: Any) -> PlacedDough:
+    """A dough object description as the world's dough (its defaults where the spec is silent)."""
+    known = {f.name for f in fields(DoughParams)}
+    given = {k: v for k, v in obj.extra.items() if k in known}
+    try:
+        params = DoughParams(**given)
+    except ValueError as exc:
+        raise SceneError(f"{_where(obj)}: {exc}") from None
+    pose = np.asarray(obj.pose, dtype=float)
+    return PlacedDough(params, (float(pose[0, 3]), float(pose[1, 3])), float(pose[2, 3]))
+
+
+def _dough_check(params: Mapping[str, Any]) -> None:
+    if len(params) != 1:
+        raise SceneError(f"the dough table holds exactly one dough, got {len(params)}: {sorted(params)}")
+    (key, p), = params.items()
+    if not isinstance(p, (PlacedDough, DoughParams)):
+        raise SceneError(f"object {key!r}: expected PlacedDough or DoughParams, got {type(p).__name__}")
+
+
+def _dough_params(placed: Any, **options: Any) -> Any:
+    """DoughTableParams of a placed dough (a bare DoughParams lies at the default place)."""
+    placed = placed if isinstance(placed, PlacedDough) else PlacedDough(placed)
+    return DoughTableParams(dough=placed.params, dough_xy=placed.xy, table_z=placed.table_z, **options)
+
+
+class _DoughTableMaker(_Maker):
+    def __init__(self) -> None:
+        super().__init__(DoughTableWorld, option_names=frozenset(
+            f.name for f in fields(DoughTableParams)) - {"dough", "dough_xy", "table_z"})
+
+    def __call__(self, params: Mapping[str, Any], **options: Any) -> Any:
+        return DoughTableWorld(_dough_params(_one(params), **options))
+
+
+def _example_dough() -> dict[str, Any]:
+    return {"dough": PlacedDough(DoughParams())}
+
+
+SCENES: Mapping[str, Scene] = {s.name: s for s in (
+    Scene("drawer_cabinet", "a kitchen drawer on a prismatic slide with Stribeck friction (Chapter 1)",
+          ("drawer",), {"point": _Maker(SlideWorld), "lwr": _Maker(ArmSlideWorld)}, slide_params,
+          lambda: {"drawer": example_drawer()}, _slide_check("drawer"), _slide_state),
+    Scene("printer", "a printer's paper tray: abrupt breakaway, a closing contact (Chapter 1)",
+          ("tray",), {"point": _Maker(SlideWorld), "lwr": _Maker(ArmSlideWorld)}, slide_params,
+          lambda: {"tray": example_tray()}, _slide_check("tray"), _slide_state),
+    Scene("dough_table", "the LWR with a rolling pin, a plastic dough and a calibrated top camera (Chapter 2)",
+          ("dough",), {"lwr": _DoughTableMaker()}, dough_placement, _example_dough, _dough_check),
+)}
+
+
+def build_scene(name: str, params: Mapping[str, Any] | None = None, robot: str | None = None,
+                *, scenes: Mapping[str, Scene] = SCENES, **options: Any) -> Any:
+    """The world of scene ``name`` holding ``params`` (default: its example objects), run by
+    ``robot`` (default: the scene's first robot)."""
+    if name not in scenes:
+        raise KeyError(f"unknown scene {name!r}; known scenes: {', '.join(sorted(scenes))}")
+    return scenes[name].build(params, robot, **options)
+
+
 def example_objects(name: str) -> dict[str, Any]:
     """Example objects of a scene (``KeyError`` naming the scenes if unknown)."""
-    if name == "dough_table":
-        from knowexec.world.dough import DoughParams
-        return {"dough": DoughParams()}
-    examples = {"drawer_cabinet": example_drawer, "printer": example_tray}
-    if name not in examples:
+    if name not in SCENES:
         raise KeyError(f"unknown scene {name!r}; known scenes: {', '.join(sorted(SCENES))}")
-    params = examples[name]()
-    return {params.name: params}
+    return SCENES[name].examples()

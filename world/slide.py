@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from knowexec.transforms import as_rigid
-from knowexec.world.interface import Command, Observation, ObjectState
+from knowexec.world.interface import EE_COLUMNS, Command, ObjectState, Observation, Panel
 
 KINDS = ("drawer", "tray")
 _GRAVITY = (0.0, 0.0, -9.81)
@@ -142,8 +142,20 @@ def closing_contact_friction(q: float, force: float, zone: float) -> float:
     return force * (1.0 - q / zone) if q < zone else 0.0
 
 
+#: The true state a slide world reports (``truth``), in this order; traced as ``true_<name>``.
+TRUTH = ("t", "q", "v", "a", "applied_force", "friction_force", "limit_force", "viscous_force",
+         "moving_mass", "friction_level")
+
+
 class SlideWorld:
-    """One slide (drawer or tray) with the end effector attached to its handle."""
+    """One slide (drawer or tray) with the end effector attached to its handle: the
+    ``World`` protocol for the seed's Appendix A point end effector."""
+
+    robot = "point"
+    command_interface = "cartesian_force"
+    senses = frozenset({"position", "velocity", "force"})
+    trace_columns = EE_COLUMNS + tuple(f"true_{n}" for n in TRUTH)
+    plot_panels: tuple[Panel, ...] = ()     # the slide's position is in the primitive's panels
 
     def __init__(self, params: SlideParams, *, ee_mass: float = 1.0, dt: float = 0.001,
                  delay_ticks: int = 2, noise: SensorNoise = SensorNoise(), seed: int = 0,
@@ -292,30 +304,37 @@ class SlideWorld:
                                                    joint_velocity=v)},
         )
 
-    def truth(self) -> dict[str, float]:
-        """True state of the last step (for traces and tests).
+    def _truth_values(self) -> list[float]:
+        """True state of the last step, in the order of ``TRUTH``.
 
         ``friction_force`` and ``limit_force`` split DART's constraint force: away from
         the limits it is all friction; at a limit the friction takes up to its level and
         the limit the rest (the split is not unique there; this is the convention).
+        ``viscous_force`` is what DART's (implicit) joint damping did: the force balance's rest.
         """
         c = self._constraint
-        at_limit = self._q <= 1e-9 or self._q >= self.params.travel - 1e-9
+        q = self._q
+        at_limit = q <= 1e-9 or q >= self.params.travel - 1e-9
         friction = max(-self._level, min(self._level, c)) if at_limit else c
-        return {
-            "t": self._n * self._dt,
-            "q": self._q,
-            "v": self._v,
-            "a": self._a,
-            "applied_force": self._u_applied,
-            "friction_force": friction,
-            "limit_force": c - friction,
-            # what DART's (implicit) joint damping actually did: the force balance rest
-            "viscous_force": (self._moving_mass * self._a - self._u_applied
-                              - self._gravity_along - c),
-            "moving_mass": self._moving_mass,
-            "friction_level": self._level,
-        }
+        return [self._n * self._dt, q, self._v, self._a, self._u_applied, friction, c - friction,
+                self._moving_mass * self._a - self._u_applied - self._gravity_along - c,
+                self._moving_mass, self._level]
+
+    def truth(self) -> dict[str, float]:
+        """True state of the last step (for traces and tests), by name (``TRUTH``)."""
+        return dict(zip(TRUTH, self._truth_values()))
+
+    def trace_values(self, obs: Observation, command: Command) -> list[float]:
+        """This tick's trace row: the sensed end effector, the command, the true state."""
+        return [*obs.position.tolist(), *obs.velocity.tolist(), *obs.force.tolist(),
+                *command.force.tolist(), *self._truth_values()]
+
+    def perceive(self) -> None:
+        """No slow percepts: the slide world has no camera."""
+
+    def hold_command(self, obs: Observation) -> Command:
+        """Hold still: no force (the robot holds its own end effector's gravity)."""
+        return Command(force=np.zeros(3))
 
     # -- properties -------------------------------------------------------------------
     @property

@@ -8,6 +8,9 @@ from knowexec.knowledge.demos import (CHANNELS, list_demonstrations, read_demons
                                      read_ground_truth)
 from knowexec.knowledge.loader import load_spec_file
 from knowexec.world.teacher import TeacherParams
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 ONE_ROLL = TeacherParams(max_rolls=1)
 
@@ -51,7 +54,7 @@ def test_plots_like_figures_2_3_and_2_1_are_written(recorded):
 def test_the_dough_comes_from_its_object_spec(tmp_path):
     spec = tmp_path / "dough.yaml"
     spec.write_text("object: dough\nkind: dough\ninitial_radius: 0.5\n")
-    (obj,) = load_spec_file(spec)
+    (obj,) = load_spec_file(spec, VOCAB)
     with pytest.raises(DemoSetupError, match="object dough.*initial_radius"):
         record_demonstrations("dough_rolling", 1, tmp_path / "out", dough=obj, teacher=ONE_ROLL)
     assert not (tmp_path / "out").exists()                           # nothing half-written

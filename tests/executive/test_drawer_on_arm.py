@@ -9,23 +9,26 @@ from knowexec.executive.runner import SUCCEEDED, RunOptions, run_task
 from knowexec.executive.worlds import WorldSetupError, build_world
 from knowexec.knowledge.loader import load_spec_file
 from knowexec.primitives.adaptive_force import OpenDrawer
-from knowexec.primitives.force_relay import ForceThroughImpedance
+from knowexec.primitives.adapters import ForceThroughImpedance
 from knowexec.world.arm_slide import ArmSlideWorld
 from knowexec.world.interface import Command
 from knowexec.world.scenes import example_drawer
 from knowexec.world.slide import SlideWorld
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 SHIPPED = Path(__file__).resolve().parents[2] / "knowledge" / "shipped" / "drawer"
 
 
 @pytest.fixture(scope="module")
 def drawer():
-    (obj,) = load_spec_file(SHIPPED / "drawer.yaml")
+    (obj,) = load_spec_file(SHIPPED / "drawer.yaml", VOCAB)
     return {"drawer": obj}
 
 
 def _task(name):
-    (task,) = load_spec_file(SHIPPED / f"{name}.yaml")
+    (task,) = load_spec_file(SHIPPED / f"{name}.yaml", VOCAB)
     return task
 
 

@@ -12,25 +12,28 @@ from knowexec.executive.trace import read_trace_csv
 from knowexec.knowledge.loader import load_spec_file
 from knowexec.knowledge.spec import Condition
 from knowexec.world.slide import SlideWorld
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 SHIPPED = Path(__file__).resolve().parents[2] / "knowledge" / "shipped" / "drawer"
 
 
 @pytest.fixture(scope="module")
 def drawer():
-    (obj,) = load_spec_file(SHIPPED / "drawer.yaml")
+    (obj,) = load_spec_file(SHIPPED / "drawer.yaml", VOCAB)
     return {"drawer": obj}
 
 
 @pytest.fixture(scope="module")
 def opening():
-    (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml")
+    (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml", VOCAB)
     return task
 
 
 @pytest.fixture(scope="module")
 def closing():
-    (task,) = load_spec_file(SHIPPED / "drawer_closing.yaml")
+    (task,) = load_spec_file(SHIPPED / "drawer_closing.yaml", VOCAB)
     return task
 
 

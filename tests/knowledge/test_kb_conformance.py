@@ -8,6 +8,9 @@ from knowexec.knowledge.gmm import read_lasa_gmm
 from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file
 from knowexec.knowledge.rdf import file_graph_iri, graph_to_specs, specs_to_graph
 from knowexec.knowledge.store import KnowledgeBase
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 SEGMENTS = {"reaching": 1.0, "swipping": 2.0, "flipping": 3.0, "back": 4.0}
 #: (K, D) of master, slave, coupling per segment, as in the files' first two lines
@@ -30,7 +33,7 @@ def pancake():
 @pytest.mark.parametrize("name", SEGMENTS)
 def test_pr2_spec_loads_unchanged(pancake, name):
     path = pancake / name / "constraints.yaml"
-    (seg,) = load_spec_file(path)
+    (seg,) = load_spec_file(path, VOCAB)
     assert seg.id == SEGMENTS[name] and seg.object == "oven" and seg.threshold == 0.002
     (cds,) = seg.model
     assert cds.modeltype == "CDS"
@@ -42,7 +45,7 @@ def test_pr2_spec_loads_unchanged(pancake, name):
     # lossless through RDF and back to YAML
     specs = [seg]
     assert graph_to_specs(specs_to_graph(specs, file_graph_iri(path))) == specs
-    assert load_spec_file(path) == specs and "masterDyn.gmm" in dump_spec_yaml(seg)
+    assert load_spec_file(path, VOCAB) == specs and "masterDyn.gmm" in dump_spec_yaml(seg)
 
 
 @pytest.mark.parametrize("name", SEGMENTS)
@@ -55,7 +58,7 @@ def test_pr2_gmms_parse_with_their_k_and_d(pancake, name):
 
 
 def test_pr2_folder_loads_into_the_kb(pancake):
-    with KnowledgeBase.open(":memory:") as kb:
+    with KnowledgeBase.open(":memory:", VOCAB) as kb:
         reps = kb.load([pancake])
         assert sorted(r.segments[0] for r in reps) == [1.0, 2.0, 3.0, 4.0]
         assert len(kb.models()) == 12

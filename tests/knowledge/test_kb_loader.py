@@ -8,11 +8,14 @@ from kb_helpers import SEGMENT, TABLE_2_3
 from knowexec.knowledge.errors import KnowledgeError, SpecError
 from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file, load_task_file, parse_condition
 from knowexec.knowledge.spec import Condition, ObjectSpec, SegmentSpec, TaskSpec
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 
 def err(path, needle=None):
     with pytest.raises(SpecError) as e:
-        load_spec_file(path)
+        load_spec_file(path, VOCAB)
     if needle:
         assert needle in str(e.value), str(e.value)
     return e.value
@@ -21,7 +24,7 @@ def err(path, needle=None):
 # ----------------------------------------------------------------------------- good files
 
 def test_segment_loads_with_fields(write, spec_dir):
-    (seg,) = load_spec_file(write("seg.yaml", SEGMENT))
+    (seg,) = load_spec_file(write("seg.yaml", SEGMENT), VOCAB)
     assert isinstance(seg, SegmentSpec)
     assert seg.id == 2.0 and seg.object == "dough" and seg.threshold == 0.002
     assert seg.attractor.shape == (4, 4) and seg.attractor[2, 2] == -1.0
@@ -35,7 +38,7 @@ def test_segment_loads_with_fields(write, spec_dir):
 
 
 def test_table_2_3_example_loads():
-    (seg,) = load_spec_file(TABLE_2_3)
+    (seg,) = load_spec_file(TABLE_2_3, VOCAB)
     assert seg.id == 2.0 and seg.object == "dough" and seg.threshold == 0.002
     assert [m.modeltype for m in seg.model] == ["CDS", "GMR", "GMR"]
     assert [f.name for m in seg.model for f in m.modelfile] == [
@@ -52,7 +55,7 @@ abort: {force_above: {axis: z, value: 60.0, frame: tool}}
 timeout: 20
 parameters: {gains: {k: [1, 2, 3]}, case: I}
 """)
-    (seg,) = load_spec_file(p)
+    (seg,) = load_spec_file(p, VOCAB)
     assert seg.primitive == "roll" and seg.timeout == 20.0 and isinstance(seg.timeout, float)
     assert seg.stop == Condition("all", {}, (
         Condition("attractor_reached", {}),
@@ -82,7 +85,7 @@ def test_task_with_file_and_inline_segments(write):
           attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]
           threshold: 0.01
         """)
-    t = load_task_file(p)
+    t = load_task_file(p, VOCAB)
     assert isinstance(t, TaskSpec) and t.task == "dough_rolling" and t.name == ("dough",)
     assert t.sequence == (1.0, 2.0) and t.cycles == 20 and t.phase.bounds == (0.012, 0.018, 0.045)
     assert t.segment(1.0).source == (p.parent / "segs/reach.yaml").resolve()
@@ -112,7 +115,7 @@ def test_objects(write):
         object: bottle
         kind: rigid
         mesh: bottle1
-        """))
+        """), VOCAB)
     assert isinstance(drawer, ObjectSpec) and drawer.mass == 2.0 and drawer.load == 0.0
     assert drawer.friction.stribeck_velocity == 0.01 and drawer.friction.viscous == 2.0
     assert drawer.pose[0, 3] == 0.6 and drawer.extra == {"closing_contact": {"force": 8.0, "zone": 0.01}}
@@ -122,25 +125,25 @@ def test_objects(write):
 
 
 def test_exponent_floats_without_dot(write):
-    (seg,) = load_spec_file(write("s.yaml", SEGMENT.replace("threshold: 0.002", "threshold: 2e-3")))
+    (seg,) = load_spec_file(write("s.yaml", SEGMENT.replace("threshold: 0.002", "threshold: 2e-3")), VOCAB)
     assert seg.threshold == 0.002
 
 
 def test_dump_round_trip(write):
     for text in (SEGMENT, SEGMENT + "stop: {any: [{force_below: {axis: norm, value: 1}}]}\nparameters: {a: '1e3'}\n"):
         p = write("seg.yaml", text)
-        specs = load_spec_file(p)
+        specs = load_spec_file(p, VOCAB)
         out = dump_spec_yaml(specs[0])
         q = write("seg2.yaml", out)
-        assert load_spec_file(q) == specs
-        assert dump_spec_yaml(load_spec_file(q)[0]) == out
+        assert load_spec_file(q, VOCAB) == specs
+        assert dump_spec_yaml(load_spec_file(q, VOCAB)[0]) == out
     assert "dim: ['*', '*']" in out
 
 
 def test_parse_condition_helper():
-    assert parse_condition({"elapsed": {"seconds": 2}}) == Condition("elapsed", {"seconds": 2})
+    assert parse_condition({"elapsed": {"seconds": 2}}, VOCAB) == Condition("elapsed", {"seconds": 2})
     with pytest.raises(SpecError, match="unknown condition kind"):
-        parse_condition({"elapsd": {"seconds": 2}})
+        parse_condition({"elapsd": {"seconds": 2}}, VOCAB)
 
 
 # ----------------------------------------------------------------------------- errors
@@ -215,7 +218,7 @@ def test_other_model_files_only_need_to_exist(write, spec_dir):
 - modeltype: DMP
   modelfile:
   - {name: policy.onnx, input: {type: Time, dim: [t]}, output: {type: Position, dim: [x]}}
-"""))
+"""), VOCAB)
     assert seg.model[2].modeltype == "DMP"
 
 
@@ -338,7 +341,7 @@ def test_all_problems_are_listed(write):
 
 def test_load_task_file_rejects_a_segment_file(write):
     with pytest.raises(SpecError, match="expected one task"):
-        load_task_file(write("seg.yaml", SEGMENT))
+        load_task_file(write("seg.yaml", SEGMENT), VOCAB)
 
 
 def test_relative_path_is_shown_as_given(write, spec_dir, monkeypatch):

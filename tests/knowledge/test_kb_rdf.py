@@ -10,13 +10,19 @@ from rdflib import RDF, RDFS, Graph, URIRef
 from kb_helpers import SEGMENT, SHIPPED
 from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file
 from knowexec.knowledge.rdf import (
-    CONDITION_CLASSES, DUL, KX, OBJECT_CLASSES, ONTOLOGY_FILE, SOMA, file_graph_iri, graph_to_specs,
+    DUL, KX, OBJECT_CLASSES, PLAN_CLASSES, SOMA, file_graph_iri, graph_to_specs,
     object_from_rdf, object_iri, segment_from_rdf, spec_iri, spec_to_graph, specs_to_graph,
     task_from_rdf, task_iri, task_segment_iri,
 )
 from knowexec.knowledge.spec import (
-    Condition, FrictionSpec, IOSpec, Model, ModelFile, ObjectSpec, PhaseSpec, SegmentSpec, TaskSpec,
+    Condition, FrictionSpec, IOSpec, Limits, Model, ModelFile, ObjectSpec, PhaseSpec, PlanNode, SegmentSpec,
+    TaskSpec,
 )
+from knowexec.knowledge.store import ontology_graph
+from knowexec.knowledge.vocabulary import COMBINATORS, condition_class
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 G = URIRef("file:///tmp/specs/x.yaml")
 
@@ -116,7 +122,7 @@ def test_yaml_typed_rdf_typed_yaml(write):
         - {id: 2, object: dough, attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], threshold: 0.01,
            stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}}
         """)
-    specs = load_spec_file(p)
+    specs = load_spec_file(p, VOCAB)
     g = specs_to_graph(specs, file_graph_iri(p))
     back = graph_to_specs(Graph().parse(data=g.serialize(format="nt"), format="nt"))
     assert back == specs and dump_spec_yaml(back) == dump_spec_yaml(specs)
@@ -125,14 +131,14 @@ def test_yaml_typed_rdf_typed_yaml(write):
 
 @pytest.mark.parametrize("path", sorted(SHIPPED.rglob("*.yaml")), ids=lambda p: p.name)
 def test_shipped_specs_round_trip(path):
-    specs = load_spec_file(path)
+    specs = load_spec_file(path, VOCAB)
     g = specs_to_graph(specs, file_graph_iri(path))
     assert graph_to_specs(g) == specs
 
 
 def test_multi_document_file_keeps_order(write):
     p = write("objs.yaml", "object: b\nkind: tray\n---\nobject: a\nkind: drawer\n---\n" + SEGMENT)
-    specs = load_spec_file(p)
+    specs = load_spec_file(p, VOCAB)
     assert graph_to_specs(specs_to_graph(specs, file_graph_iri(p))) == specs
 
 
@@ -182,15 +188,27 @@ def test_readers_by_iri():
 
 
 def test_ontology_alignment():
-    onto = Graph().parse(ONTOLOGY_FILE)
+    onto = ontology_graph(VOCAB)
     sub = lambda a, b: (a, RDFS.subClassOf, b) in onto  # noqa: E731
     assert sub(KX.Task, DUL.Task) and sub(KX.Workflow, DUL.Workflow) and sub(KX.Segment, DUL.Task)
     assert sub(KX.MotionModel, SOMA.MotionDescription) and sub(KX.StopCondition, SOMA.Threshold)
-    for kind, cls in CONDITION_CLASSES.items():
+    assert sub(KX.PlanNode, DUL.Plan)
+    for kind in [*VOCAB.conditions, *COMBINATORS]:
+        cls = condition_class(kind)
         assert sub(cls, KX.StopCondition) and str(onto.value(cls, KX.conditionKind)) == kind
     for kind, cls in OBJECT_CLASSES.items():
         assert sub(cls, KX.Object) and str(onto.value(cls, KX.objectKind)) == kind
+    for kind, cls in PLAN_CLASSES.items():
+        assert sub(cls, KX.PlanNode) and str(onto.value(cls, KX.planKind)) == kind
     # every kx: term the mapping writes is declared in the ontology
-    used = {p for p in spec_to_graph(full_segment(), G).predicates() if str(p).startswith(str(KX))}
+    s = full_segment()
+    plan = PlanNode("repeat_until", (PlanNode("try_in_order", (
+        PlanNode("timeout", (PlanNode("segment", segment=s.id, name="a"),), seconds=2.0),
+        PlanNode("retry", (PlanNode("segment", segment=s.id),), times=1))),),
+        stop=Condition("elapsed", {"seconds": 1.0}), cycles=3)
+    task = TaskSpec(task="t", name=("a",), sequence=(), segments=(s,), plan=plan, limits=Limits(10.0, 0.2, 0.1))
+    g = spec_to_graph(task, G)
+    used = {p for p in g.predicates() if str(p).startswith(str(KX))}
+    used |= {o for o in g.objects(None, RDF.type) if str(o).startswith(str(KX))}
     declared = set(onto.subjects(RDF.type, None))
     assert used <= declared, used - declared

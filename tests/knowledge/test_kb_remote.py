@@ -18,6 +18,9 @@ from knowexec.knowledge.errors import KnowledgeError, SpecError
 from knowexec.knowledge.loader import load_task_file
 from knowexec.knowledge.rdf import KX, file_graph_iri, task_segment_iri
 from knowexec.knowledge.store import KnowledgeBase, SparqlEndpointBackend
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 
 
@@ -68,7 +71,7 @@ def endpoint(tmp_path_factory):
 
 @pytest.fixture
 def kb(endpoint):
-    k = KnowledgeBase.open(endpoint)
+    k = KnowledgeBase.open(endpoint, VOCAB)
     assert isinstance(k.backend, SparqlEndpointBackend)
     yield k
     for g in k.backend.graph_names():      # leave the server empty for the next test
@@ -86,7 +89,7 @@ def test_load_query_reload_export_episode(kb, write):
     obj = write("dough.yaml", "object: dough\nkind: dough\nvolume: 0.0002\n")
     reps = kb.load([task_file, obj])
     assert [r.replaced for r in reps] == [False, False]
-    assert kb.task("roll") == load_task_file(task_file)
+    assert kb.task("roll") == load_task_file(task_file, VOCAB)
     assert kb.object("dough").extra == {"volume": 0.0002}
     assert [r["task"] for r in kb.tasks()] == ["roll"]
     assert kb.segments()[0]["models"] == "CDS, GMR"
@@ -133,5 +136,5 @@ def test_hostile_binding_is_data(kb, write):
 def test_unreachable_endpoint_is_a_clear_error():
     url = f"http://127.0.0.1:{_free_port()}"
     with pytest.raises(KnowledgeError) as e:
-        KnowledgeBase.open(url)
+        KnowledgeBase.open(url, VOCAB)
     assert url in str(e.value) and "oxigraph serve --location DIR --bind 127.0.0.1:7878" in str(e.value)

@@ -16,6 +16,9 @@ from knowexec.knowledge.rdf import KX, ONTOLOGY_GRAPH, SOMA, file_graph_iri, tas
 from knowexec.knowledge.store import (
     KnowledgeBase, OxigraphBackend, QueryResult, RdflibMemoryBackend, default_location, inject_values,
 )
+from knowexec.executive.vocabulary import default_vocabulary
+
+VOCAB = default_vocabulary()
 
 pytestmark = pytest.mark.filterwarnings("ignore:Dataset.*is deprecated:DeprecationWarning")
 
@@ -26,7 +29,7 @@ HOSTILE = "x'\" } ; DROP ALL ; INSERT DATA { <a:b> <a:c> <a:d> } #"
 @pytest.fixture(params=["oxigraph", "rdflib"])
 def kb(request):
     backend = OxigraphBackend(None) if request.param == "oxigraph" else RdflibMemoryBackend()
-    k = KnowledgeBase(backend)
+    k = KnowledgeBase(backend, VOCAB)
     yield k
     k.close()
 
@@ -42,18 +45,18 @@ def quads(kb) -> set[str]:
 
 
 def test_open_locations(tmp_path, monkeypatch):
-    with KnowledgeBase.open(":memory:") as k:
+    with KnowledgeBase.open(":memory:", VOCAB) as k:
         assert isinstance(k.backend, OxigraphBackend) and k.backend.path is None
         assert k.is_empty()
     monkeypatch.setenv("KNOWEXEC_KB", str(tmp_path / "envkb"))
-    with KnowledgeBase.open() as k:
+    with KnowledgeBase.open(None, VOCAB) as k:
         assert k.backend.path == tmp_path / "envkb"
     monkeypatch.delenv("KNOWEXEC_KB")
     loc = Path(default_location())
     assert loc.parts[-2:] == ("knowexec", "kb")
     (tmp_path / "afile").write_text("x")
     with pytest.raises(KnowledgeError, match="is a file, not a folder"):
-        KnowledgeBase.open(tmp_path / "afile")
+        KnowledgeBase.open(tmp_path / "afile", VOCAB)
 
 
 def test_ontology_graph_present(kb):
@@ -65,7 +68,7 @@ def test_load_and_read_task_from_rdf(kb, task_file):
     (rep,) = kb.load([task_file])
     assert rep.tasks == ("roll",) and rep.graph == file_graph_iri(task_file) and not rep.replaced
     assert len(rep.files) == 2 and len(rep.model_files) == 4 and "loaded" in str(rep)
-    assert kb.task("roll") == load_task_file(task_file)
+    assert kb.task("roll") == load_task_file(task_file, VOCAB)
     assert kb.tasks() == [{"task": "roll", "objects": "dough", "segments": 2, "sequence": "1, 2",
                            "source": str(task_file.resolve())}]
     rows = kb.segments()
@@ -141,7 +144,7 @@ def test_unknown_task_message(kb, task_file):
 def test_objects(kb, write):
     p = write("o.yaml", "object: drawer\nkind: drawer\nmass: 2.0\nfriction: {static: 8, coulomb: 5}\n")
     kb.load([p])
-    assert kb.object("drawer") == load_spec_file(p)[0]
+    assert kb.object("drawer") == load_spec_file(p, VOCAB)[0]
     assert kb.objects() == [{"object": "drawer", "kind": "drawer", "mass": 2.0, "source": str(p.resolve())}]
 
 
@@ -151,7 +154,7 @@ def test_name_conflicts(kb, write, task_file):
     with pytest.raises(KnowledgeError, match="already defined by"):
         kb.load([other])
     with pytest.raises(KnowledgeError, match="defined by both"):
-        KnowledgeBase(RdflibMemoryBackend()).load([task_file, other])
+        KnowledgeBase(RdflibMemoryBackend(), VOCAB).load([task_file, other])
     # the first file was moved away: its stale graph is replaced
     task_file.unlink()
     (rep,) = kb.load([other])
@@ -179,7 +182,7 @@ def test_shipped(kb):
     assert {r.path.name for r in reps} >= {"table_2_3_rolling.yaml"}
     assert kb.ensure_shipped() == [] or not any(r.tasks for r in reps)
     for p in SHIPPED.rglob("*.yaml"):
-        for spec in load_spec_file(p):
+        for spec in load_spec_file(p, VOCAB):
             if hasattr(spec, "task"):
                 assert kb.task(spec.task) == spec
             elif hasattr(spec, "kind"):
@@ -255,20 +258,20 @@ def test_record_episode(kb):
 
 def test_persistent_store_survives_reopen(tmp_path, task_file):
     loc = tmp_path / "kb"
-    with KnowledgeBase.open(loc) as k:
+    with KnowledgeBase.open(loc, VOCAB) as k:
         k.load([task_file])
         k.record_episode("roll", "failed", 0.0, 1.0, "/r", {})
         expected = k.task("roll")
-    with KnowledgeBase.open(loc) as k:
+    with KnowledgeBase.open(loc, VOCAB) as k:
         assert k.task("roll") == expected
         assert len(k.episodes()) == 1
 
 
 def test_store_in_use_opens_read_only(tmp_path, task_file):
     loc = tmp_path / "kb"
-    with KnowledgeBase.open(loc) as k:
+    with KnowledgeBase.open(loc, VOCAB) as k:
         k.load([task_file])
-        with KnowledgeBase.open(loc) as other:          # the folder is locked by `k`
+        with KnowledgeBase.open(loc, VOCAB) as other:          # the folder is locked by `k`
             assert other.backend.read_only and other.task("roll") == k.task("roll")
             with pytest.raises(KnowledgeError) as e:
                 other.load([task_file])

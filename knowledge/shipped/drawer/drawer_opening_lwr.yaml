@@ -6,6 +6,7 @@ name: [drawer]
 sequence: [1]
 world: drawer_cabinet
 robot: lwr               # the KUKA LWR 4 model: the same primitive, its force through Cartesian impedance
+limits: {force: 150.0, speed: 0.5, for: 0.05}   # the safety envelope: N (norm), m/s, s
 segments:
 - id: 1.0
   object: drawer
@@ -19,4 +20,5 @@ segments:
   stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}
   abort: {force_above: {axis: norm, value: 150.0}}
   timeout: 10.0
-  parameters: {case: I, gamma: 100.0, omega_m: 300.0, omega: 20.0, k2: 5.0, mass_estimate0: 1.0}
+  parameters: {case: I, gamma: 100.0, omega_m: 300.0, omega: 20.0, k2: 5.0, mass_estimate0: 1.0,
+               adaptation_deadband: 0.005}   # m/s: no adaptation at rest (noise), see README

@@ -4,6 +4,7 @@ name: [printer_tray]
 sequence: [1]
 world: printer
 robot: point             # the seed's Appendix A simulation: an end effector on the handle
+limits: {force: 150.0, speed: 0.5, for: 0.05}   # the safety envelope: N (norm), m/s, s
 segments:
 - id: 1.0
   object: printer_tray
@@ -17,4 +18,5 @@ segments:
   stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}
   abort: {force_above: {axis: norm, value: 150.0}}
   timeout: 10.0
-  parameters: {case: I, gamma: 100.0, omega_m: 300.0, omega: 20.0, k2: 5.0, mass_estimate0: 1.0}
+  parameters: {case: I, gamma: 100.0, omega_m: 300.0, omega: 20.0, k2: 5.0, mass_estimate0: 1.0,
+               adaptation_deadband: 0.005}   # m/s: no adaptation at rest (noise), see README
