@@ -223,18 +223,18 @@ def _attractor_reached(args: Args) -> Check:
 
 
 class _ForceCompare(Check):
-    """The sensed force, in a fixed frame (``rotation_t``: world -> frame) or the tool's."""
+    """The sensed (or commanded) force, in a fixed frame (``rotation_t``: world -> frame) or the tool's."""
 
     def __init__(self, rotation_t: np.ndarray | None, tool: bool, axis: int | None, value: float,
-                 above: bool, text: str):
-        self.rotation_t, self.tool = rotation_t, tool
+                 above: bool, text: str, commanded: bool = False):
+        self.rotation_t, self.tool, self.commanded = rotation_t, tool, commanded
         self.axis, self.value, self.above, self.text = axis, value, above, text
 
-    def _force(self, obs, command):
-        return obs.force
-
     def __call__(self, obs, signals, command=None):
-        f = self._force(obs, command)
+        if self.commanded:        # what the primitive asked for (zero before its first command)
+            f = _ZERO3 if command is None else command.force
+        else:
+            f = obs.force
         if self.tool and obs.orientation is not None:
             f = obs.orientation.T @ f
         elif self.rotation_t is not None:
@@ -251,8 +251,9 @@ def _force_compare(above: bool) -> Callable[[Args], Check]:
         tool = args["frame"] == "tool"   # the TCP frame: the world's for a bare end effector
         pose = None if tool else args.frame_pose("frame")
         rotation_t = None if pose is None else pose[:3, :3].T.copy()
-        text = f"force {axis_name} {'>' if above else '<'} {value:g} N"
-        return _ForceCompare(rotation_t, tool, axis, value, above, text)
+        commanded = args["source"] == "command"
+        text = f"{'commanded ' if commanded else ''}force {axis_name} {'>' if above else '<'} {value:g} N"
+        return _ForceCompare(rotation_t, tool, axis, value, above, text, commanded)
     return compile_force
 
 
@@ -342,7 +343,10 @@ _FORCE_ARGS = (
     Arg("axis", choice("x", "y", "z", "norm", text="an axis: x, y, z or norm"), required=True),
     Arg("value", number("a force (N)"), required=True),
     Arg("frame", name("a frame name (world, tool, or an object of the task)"), default="world"),
+    Arg("source", choice("sensed", "command"), default="sensed",
+        doc="the sensed force (F/T), or the force the primitive commands (before the envelope)"),
 )
+_ZERO3 = np.zeros(3)
 _DURATION = number("a duration >= 0 (s)", minimum=0)
 
 BUILTIN: Mapping[str, ConditionKind] = MappingProxyType({k.name: k for k in (
@@ -350,9 +354,11 @@ BUILTIN: Mapping[str, ConditionKind] = MappingProxyType({k.name: k for k in (
                   "The end effector within threshold (m; default the segment's) of the attractor.",
                   _attractor_reached),
     ConditionKind("force_above", _FORCE_ARGS,
-                  "The sensed force along axis (in frame) above value (N).", _force_compare(True)),
+                  "The sensed (source: sensed) or commanded (source: command) force along axis (in frame) "
+                  "above value (N).", _force_compare(True)),
     ConditionKind("force_below", _FORCE_ARGS,
-                  "The sensed force along axis (in frame) below value (N).", _force_compare(False)),
+                  "The sensed (source: sensed) or commanded (source: command) force along axis (in frame) "
+                  "below value (N).", _force_compare(False)),
     ConditionKind("position_past", (Arg("axis", _AXIS, required=True),
                                     Arg("value", number("a number (m)"), required=True),
                                     Arg("object", name("an object name"))),

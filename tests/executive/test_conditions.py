@@ -129,3 +129,33 @@ def test_unresolvable_conditions_name_the_segment(cond, message):
     with pytest.raises(ConditionError, match=message) as err:
         compile_condition(cond, ctx())
     assert "task t, segment 1, stop" in str(err.value)
+
+
+def test_force_above_on_the_commanded_force():
+    from knowexec.world.interface import Command
+
+    check = compile_condition(Condition("force_above", {"axis": "norm", "value": 150.0, "source": "command"}), ctx())
+    assert "commanded force norm > 150 N" == check.describe()
+    sensed_small = obs(f=(1.0, 0.0, 0.0))
+    assert check(sensed_small, {}, Command(force=np.array([0.0, 200.0, 0.0])))      # the command counts
+    assert not check(obs(f=(500.0, 0, 0)), {}, Command(force=np.array([10.0, 0.0, 0.0])))  # not the sensed
+    assert not check(sensed_small, {}, None)                                        # before any command
+    sensed = compile_condition(Condition("force_above", {"axis": "norm", "value": 150.0, "source": "sensed"}), ctx())
+    assert sensed(obs(f=(500.0, 0, 0)), {}, Command(force=np.zeros(3)))
+
+
+def test_the_source_argument_is_in_the_generated_schema_and_refused_when_wrong(tmp_path):
+    from knowexec.executive.vocabulary import default_vocabulary
+    from knowexec.knowledge.errors import SpecError
+    from knowexec.knowledge.loader import parse_condition
+    from knowexec.knowledge.vocabulary import condition_schema
+
+    vocab = default_vocabulary()
+    args = condition_schema(vocab)["properties"]["force_above"]["properties"]
+    assert args["source"]["enum"] == ["sensed", "command"]
+    cond = {"force_above": {"axis": "norm", "value": 150.0, "source": "command"}}
+    assert parse_condition(cond, vocab).args["source"] == "command"
+    with pytest.raises(SpecError, match="one of sensed or command"):
+        parse_condition({"force_above": {"axis": "norm", "value": 1.0, "source": "guess"}}, vocab)
+    with pytest.raises(ConditionError, match="source must be one of sensed or command"):
+        compile_condition(Condition("force_above", {"axis": "x", "value": 1.0, "source": "guess"}), ctx())
