@@ -78,14 +78,24 @@ class _HeldFor(Check):
 
 
 class _Combine(Check):
+    """``all`` / ``any`` of the children; every child is evaluated every tick (timers stay right)."""
+
     def __init__(self, children: list[Check], every: bool):
-        self.children, self.every = children, every
+        self.children, self.every = tuple(children), every
         joiner = " and " if every else " or "
         self.text = "(" + joiner.join(c.describe() for c in children) + ")"
 
     def __call__(self, obs, signals, command=None):
-        results = [c(obs, signals, command) for c in self.children]  # evaluate all: timers stay right
-        return all(results) if self.every else any(results)
+        held = self.every
+        if held:
+            for c in self.children:
+                if not c(obs, signals, command):
+                    held = False
+        else:
+            for c in self.children:
+                if c(obs, signals, command):
+                    held = True
+        return held
 
 
 # ----------------------------------------------------------------------------- compiling
@@ -206,11 +216,13 @@ class _AttractorReached(Check):
     def __init__(self, target: np.ndarray, threshold: float):
         self.tx, self.ty, self.tz = (float(v) for v in target)
         self.threshold = threshold
+        self._threshold2 = threshold * threshold
         self.text = f"attractor within {threshold:g} m"
 
     def __call__(self, obs, signals, command=None):
-        p = obs.position
-        return math.dist((p[0], p[1], p[2]), (self.tx, self.ty, self.tz)) <= self.threshold
+        x, y, z = obs.position.tolist()
+        x, y, z = x - self.tx, y - self.ty, z - self.tz
+        return x * x + y * y + z * z <= self._threshold2
 
 
 def _attractor_reached(args: Args) -> Check:
@@ -239,7 +251,8 @@ class _ForceCompare(Check):
             f = obs.orientation.T @ f
         elif self.rotation_t is not None:
             f = self.rotation_t @ f
-        component = math.hypot(f[0], f[1], f[2]) if self.axis is None else f[self.axis]
+        x, y, z = f.tolist()
+        component = math.sqrt(x * x + y * y + z * z) if self.axis is None else (x, y, z)[self.axis]
         return component > self.value if self.above else component < self.value
 
 
@@ -282,14 +295,26 @@ def _position_past(args: Args) -> Check:
                          args.ctx.start_position, f"position {args['axis']} in {frame} past {value:g} m")
 
 
+class _SpeedBelow(Check):
+    """The end-effector speed below ``value``, held for ``duration`` s without a break."""
+
+    def __init__(self, value: float, duration: float) -> None:
+        self._value2, self.duration = value * value, duration
+        self.since: float | None = None
+        self.text = f"speed < {value:g} m/s for {duration:g} s"
+
+    def __call__(self, obs, signals, command=None):
+        x, y, z = obs.velocity.tolist()
+        if x * x + y * y + z * z >= self._value2:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = obs.t
+        return obs.t - self.since >= self.duration - 1e-12
+
+
 def _speed_below(args: Args) -> Check:
-    value, duration = float(args["value"]), float(args["for"])
-
-    def slow(obs, signals, command, v=value):
-        u = obs.velocity
-        return math.hypot(u[0], u[1], u[2]) < v
-
-    return _HeldFor(slow, duration, f"speed < {value:g} m/s for {duration:g} s")
+    return _SpeedBelow(float(args["value"]), float(args["for"]))
 
 
 class _Elapsed(Check):

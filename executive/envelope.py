@@ -15,25 +15,10 @@ the Cartesian force before the impedance controller turns it into joint torques.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 from knowexec.knowledge.spec import Limits
-
-
-@dataclass
-class _OverTimer:
-    """How long a quantity has been above its limit without a break."""
-
-    since: float | None = None
-
-    def update(self, above: bool, t: float) -> float:
-        if not above:
-            self.since = None
-            return 0.0
-        if self.since is None:
-            self.since = t
-        return t - self.since
 
 
 def _norm3(v: Any) -> float:
@@ -60,36 +45,45 @@ class Guard:
         self.saturated_ticks = 0
 
     def initialise(self, obs: Any) -> None:
-        self._commanded, self._sensed = _OverTimer(), _OverTimer()
+        self._cmd_since: float | None = None      # since when the commanded force is above the limit
+        self._sensed_since: float | None = None   # ... the sensed force
         self.requested, self.violation, self.saturated_ticks = None, None, 0
         self.inner.initialise(obs)
 
     def update(self, obs: Any) -> Any:
         cmd = self.inner.update(obs)
         self.requested = cmd
-        f_cmd = _norm3(cmd.force)
-        f_sensed = _norm3(obs.force)
-        limit = self._force
-        over_cmd = self._commanded.update(f_cmd > limit, obs.t)
-        over_sensed = self._sensed.update(f_sensed > limit, obs.t)
-        if over_cmd >= self._for - 1e-12 and f_cmd > limit:
-            self.violation = (f"safety envelope: commanded force {f_cmd:.1f} N above the limit {limit:g} N "
-                              f"for {over_cmd:g} s (limit for {self._for:g} s)")
-        elif over_sensed >= self._for - 1e-12 and f_sensed > limit:
-            self.violation = (f"safety envelope: sensed force {f_sensed:.1f} N above the limit {limit:g} N "
-                              f"for {over_sensed:g} s (limit for {self._for:g} s)")
+        limit, t = self._force, obs.t
+        f_cmd, f_sensed = _norm3(cmd.force), _norm3(obs.force)
+        if f_cmd > limit:
+            if self._cmd_since is None:
+                self._cmd_since = t
+            if t - self._cmd_since >= self._for - 1e-12:
+                self.violation = self._reason("commanded", f_cmd, t - self._cmd_since)
+        else:
+            self._cmd_since = None
+        if f_sensed > limit:
+            if self._sensed_since is None:
+                self._sensed_since = t
+            if self.violation is None and t - self._sensed_since >= self._for - 1e-12:
+                self.violation = self._reason("sensed", f_sensed, t - self._sensed_since)
+        else:
+            self._sensed_since = None
+        velocity = cmd.velocity
+        speed = 0.0 if velocity is None else _norm3(velocity)
+        if f_cmd <= limit and speed <= self._speed:
+            return cmd
+        self.saturated_ticks += 1
         changes: dict[str, Any] = {}
         if f_cmd > limit:
             changes["force"] = cmd.force * (limit / f_cmd)
-        velocity = getattr(cmd, "velocity", None)
-        if velocity is not None:
-            speed = _norm3(velocity)
-            if speed > self._speed:
-                changes["velocity"] = velocity * (self._speed / speed)
-        if changes:
-            self.saturated_ticks += 1
-            return replace(cmd, **changes)
-        return cmd
+        if speed > self._speed:
+            changes["velocity"] = velocity * (self._speed / speed)
+        return replace(cmd, **changes)
+
+    def _reason(self, which: str, force: float, held: float) -> str:
+        return (f"safety envelope: {which} force {force:.1f} N above the limit {self._force:g} N "
+                f"for {held:g} s (limit for {self._for:g} s)")
 
     def internals(self) -> dict[str, float]:
         return self.inner.internals()

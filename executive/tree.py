@@ -435,8 +435,11 @@ class SegmentLeaf(Node):
         self.primitive.initialise(obs)
         self.signals = self.primitive.internals()
         self.requested = None                     # the primitive's last command, before the envelope
-        self.rows = run.trace.begin_segment(self._cycle, seg.id, self.columns, self.panels, self.path).rows
+        self._append = run.trace.begin_segment(self._cycle, seg.id, self.columns, self.panels, self.path).rows.append
         self._trace_values = run.world.trace_values
+        self._update, self._internals = self.primitive.update, self.primitive.internals
+        self._progress_due = run.progress.due
+        self._t_timeout = obs.t + self.timeout
         self._last_obs = obs
         stop_text = self.stop_check.describe()
         abort_text = self.abort_check.describe() if self.abort_check else None
@@ -448,6 +451,7 @@ class SegmentLeaf(Node):
                           + (f", abort if {abort_text}" if abort_text else "") + f", timeout {self.timeout:g} s")
 
     def update(self, tick: TickState) -> str:
+        # the hot path: one call per control tick, so locals and bound methods throughout
         obs = tick.obs
         self._last_obs = obs
         signals, requested = self.signals, self.requested
@@ -462,27 +466,26 @@ class SegmentLeaf(Node):
         except ConditionError as exc:               # a condition this world cannot answer now
             self.reason = str(exc)
             return FAILED
-        if obs.t - self.t0 >= self.timeout:
+        if obs.t >= self._t_timeout:
             self.reason = f"no stop after {self.timeout:g} s ({self.stop_check.describe()} not met)"
             return TIMED_OUT
-        command = self.primitive.update(obs)
+        command = self._update(obs)
         guard = self.guard
-        if guard is not None:
+        if guard is None:
+            self.requested = command
+        else:
             self.requested = guard.requested
             if guard.violation:
                 self.reason = guard.violation
                 return SAFETY_STOP
-        else:
-            self.requested = command
-        self.signals = signals = self.primitive.internals()
-        self.rows.append((obs.t, self._cycle, self.segment_id, *self._trace_values(obs, command),
-                          *signals.values()))
+        self.signals = signals = self._internals()
+        self._append((obs.t, self._cycle, self.segment_id, *self._trace_values(obs, command), *signals.values()))
         tick.command = command
-        progress = self.run.progress
-        if progress.due():
-            progress.show(f"  t={obs.t - self.t0:6.2f} s  distance="
-                          f"{_distance(obs.position, self.binding.attractor_position) * 1000:7.2f} mm"
-                          f"  force={_norm(command.force):7.2f} N")
+        if self._progress_due():
+            self.run.progress.show(
+                f"  t={obs.t - self.t0:6.2f} s  distance="
+                f"{_distance(obs.position, self.binding.attractor_position) * 1000:7.2f} mm"
+                f"  force={_norm(command.force):7.2f} N")
         return RUNNING
 
     def terminate(self, status: str) -> None:
