@@ -25,14 +25,15 @@ import numpy as np
 
 from knowexec.executive.demos import record_demonstrations
 from knowexec.primitives.cartesian_impedance import CartesianImpedance, ImpedanceGains
-from knowexec.world.dough_table import DoughTableParams, DoughTableWorld, pin_pose
+from knowexec.world.dough_table import pin_pose
 from knowexec.world.interface import Command
+from knowexec.world.scenes import build_scene
 from knowexec.world.teacher import Teacher, TeacherParams
 
 
 def impedance_rolling(seconds: float, seed: int) -> dict[str, float]:
     """The pin pressed and rolled under Cartesian impedance; time split per tick."""
-    world = DoughTableWorld(DoughTableParams(seed=seed))
+    world = build_scene("dough_table", seed=seed)
     x, y = world.params.dough_xy
     top = world.dough.max_height()
     ctrl = CartesianImpedance(ImpedanceGains(translational=(1500.0, 1500.0, 0.0), rotational=100.0))
@@ -73,7 +74,7 @@ def impedance_rolling(seconds: float, seed: int) -> dict[str, float]:
 
 
 def teacher_one_roll(seed: int) -> tuple[float, float]:
-    world = DoughTableWorld(DoughTableParams(seed=seed))
+    world = build_scene("dough_table", seed=seed)
     t0 = time.perf_counter()
     Teacher(TeacherParams(max_rolls=1), seed=seed).demonstrate(world)
     return world.t, time.perf_counter() - t0

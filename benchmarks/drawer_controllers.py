@@ -39,14 +39,18 @@ FRICTION = {  # static > Coulomb everywhere: the stiction transition of Figure 1
 CONTROLLERS = {"Case I": "I", "Case II": "II", "PD only": "pd"}
 
 
-def scenario(load: float, friction: FrictionSpec, case: str, duration: float, deadband: float = 0.0):
-    """The shipped drawer_opening task and drawer with this load, friction and controller."""
+def scenario(load: float, friction: FrictionSpec, case: str, duration: float, deadband: float = 0.0,
+             adaptation_deadband: float = 0.0):
+    """The shipped drawer_opening task and drawer with this load, friction and controller, run
+    with the seed's law unless dead bands are asked for (the shipped task's adaptation dead
+    zone is set to ``adaptation_deadband``, default 0: the seed's law)."""
     (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml", VOCAB)
     (drawer,) = load_spec_file(SHIPPED / "drawer.yaml", VOCAB)
     drawer = dataclasses.replace(drawer, load=load, friction=friction)
     seg = task.segments[0]
     seg = dataclasses.replace(seg, stop=Condition("elapsed", {"seconds": duration}), abort=None,
-                              timeout=duration + 1.0, parameters={**seg.parameters, "case": case})
+                              timeout=duration + 1.0,
+                              parameters={**seg.parameters, "case": case, "adaptation_deadband": adaptation_deadband})
     if deadband and case != "pd":
         seg = dataclasses.replace(seg, parameters={**seg.parameters, "velocity_deadband": deadband})
     return dataclasses.replace(task, segments=(seg,)), {"drawer": drawer}
@@ -83,6 +87,9 @@ def main(argv=None) -> int:
     ap.add_argument("--velocity-deadband", type=float, default=0.0, metavar="M_PER_S",
                     help="adaptive cases only: a dead band on |x'| for the friction basis (not in the seed; "
                          "default 0, the seed's law)")
+    ap.add_argument("--adaptation-deadband", type=float, default=0.0, metavar="M_PER_S",
+                    help="adaptive cases only: no adaptation while the slide is at rest and meant to be "
+                         "(the shipped tasks' 0.005; default 0, the seed's law)")
     args = ap.parse_args(argv)
 
     rows = []
@@ -90,7 +97,8 @@ def main(argv=None) -> int:
     for load in LOADS:
         for fname, friction in FRICTION.items():
             for cname, case in CONTROLLERS.items():
-                task, objects = scenario(load, friction, case, args.duration, args.velocity_deadband)
+                task, objects = scenario(load, friction, case, args.duration, args.velocity_deadband,
+                                         args.adaptation_deadband)
                 seg = task.segments[0]
                 runs = []
                 for seed in range(args.seeds):
@@ -110,7 +118,9 @@ def main(argv=None) -> int:
                 print(f"[{len(rows):2d}/{total}] load {load} kg, {fname} friction, {cname}: "
                       f"mean |error| {m['mean_error_mm']:.2f} mm", file=sys.stderr)
 
-    band = f", velocity dead band {args.velocity_deadband:g} m/s" if args.velocity_deadband else ", the seed's law"
+    bands = [f"velocity dead band {args.velocity_deadband:g} m/s" if args.velocity_deadband else "",
+             f"adaptation dead zone {args.adaptation_deadband:g} m/s" if args.adaptation_deadband else ""]
+    band = ", " + (", ".join(b for b in bands if b) or "the seed's law")
     print(f"drawer opening 10 cm{band}, {args.duration:g} s per run, {args.seeds} noise seeds per row. "
           f"reached: every seed ends within the segment threshold ({1e3 * seg.threshold:g} mm); "
           f"explained: every |error| <= F_static/K; err, settle, peak, m^, theta^ are seed 0's")
