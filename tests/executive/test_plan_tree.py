@@ -22,12 +22,6 @@ def _load(name):
 
 
 @pytest.fixture(scope="module")
-def drawer():
-    (obj,) = _load("drawer.yaml")
-    return {"drawer": obj}
-
-
-@pytest.fixture(scope="module")
 def plan_task():
     (task,) = _load("drawer_open_close_plan.yaml")
     return task

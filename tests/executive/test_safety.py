@@ -21,12 +21,6 @@ def _load(name):
     return load_spec_file(SHIPPED / name, VOCAB)
 
 
-@pytest.fixture(scope="module")
-def drawer():
-    (obj,) = _load("drawer.yaml")
-    return {"drawer": obj}
-
-
 def with_segment(task, **fields):
     return dataclasses.replace(task, segments=(dataclasses.replace(task.segments[0], **fields),))
 
