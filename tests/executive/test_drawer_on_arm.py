@@ -21,12 +21,6 @@ VOCAB = default_vocabulary()
 SHIPPED = Path(__file__).resolve().parents[2] / "knowledge" / "shipped" / "drawer"
 
 
-@pytest.fixture(scope="module")
-def drawer():
-    (obj,) = load_spec_file(SHIPPED / "drawer.yaml", VOCAB)
-    return {"drawer": obj}
-
-
 def _task(name):
     (task,) = load_spec_file(SHIPPED / f"{name}.yaml", VOCAB)
     return task

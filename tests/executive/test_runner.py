@@ -20,12 +20,6 @@ SHIPPED = Path(__file__).resolve().parents[2] / "knowledge" / "shipped" / "drawe
 
 
 @pytest.fixture(scope="module")
-def drawer():
-    (obj,) = load_spec_file(SHIPPED / "drawer.yaml", VOCAB)
-    return {"drawer": obj}
-
-
-@pytest.fixture(scope="module")
 def opening():
     (task,) = load_spec_file(SHIPPED / "drawer_opening.yaml", VOCAB)
     return task
