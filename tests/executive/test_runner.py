@@ -161,3 +161,13 @@ def test_a_task_stop_cannot_watch_an_attractor(opening, closing, drawer):
     task = open_close(opening, closing, stop=Condition("attractor_reached"), cycles=2)
     with pytest.raises(SetupError, match="task open_close, stop: attractor_reached needs a segment"):
         run_task(task, drawer)
+
+
+@pytest.mark.parametrize("cond, words", [
+    (Condition("area_at_least", {"object": "drawer", "value": 0.04}), "this world does not sense area"),
+    (Condition("stable_below", {"log_likelihood": -100.0}), "reports no 'log_likelihood'"),
+])
+def test_a_condition_the_world_or_primitive_cannot_answer_fails_before_any_motion(opening, drawer, cond, words):
+    with pytest.raises(SetupError, match="segment 1") as err:
+        run_task(with_segment(opening, abort=cond), drawer)
+    assert words in str(err.value)

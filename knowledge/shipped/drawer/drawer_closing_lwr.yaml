@@ -18,7 +18,8 @@ segments:
   threshold: 0.010
   primitive: close_drawer
   stop: {all: [{attractor_reached: {}}, {speed_below: {value: 0.005, for: 0.2}}]}
-  abort: {force_above: {axis: norm, value: 150.0}}
+  abort: {any: [{force_above: {axis: norm, value: 150.0}},                   # sensed (the F/T)
+                {force_above: {axis: norm, value: 150.0, source: command}}]}  # or commanded
   timeout: 10.0
   parameters: {case: I, gamma: 100.0, omega_m: 300.0, omega: 20.0, k2: 5.0, mass_estimate0: 1.0,
                adaptation_deadband: 0.005}   # m/s: no adaptation at rest (noise), see README
