@@ -34,8 +34,10 @@ from typing import TYPE_CHECKING, Any
 
 from knowexec.knowledge.spec import Condition, PlanNode, SegmentSpec, TaskSpec, task_plan
 
+from .binding import bind_segment, primitive_name
 from .conditions import Check, ConditionContext, ConditionError, compile_condition, default_stop, describe_condition
 from .errors import SetupError
+from .trace import BASE_COLUMNS
 
 if TYPE_CHECKING:  # pragma: no cover
     from knowexec.world.interface import Command, Observation
@@ -74,6 +76,7 @@ class Node:
 
     kind = "node"
     symbol = "[ ]"
+    lists_children = False        # its path shows which child runs: sequence[1]/...
 
     def __init__(self, children: tuple[Node, ...] = (), name: str | None = None) -> None:
         self.children = list(children)
@@ -93,9 +96,8 @@ class Node:
 
     def _assign_paths(self, path: str) -> None:
         self.path = path
-        indexed = isinstance(self, (Sequence, TryInOrder))
         for i, child in enumerate(self.children):
-            here = f"{path}[{i}]" if indexed else path
+            here = f"{path}[{i}]" if self.lists_children else path
             child._assign_paths(f"{here}/{child.label}")
 
     def walk(self) -> Iterator[Node]:
@@ -179,7 +181,7 @@ class Composite(Node):
 class Sequence(Composite):
     """Children in order; fails (with the child's status) at the first that does not succeed."""
 
-    kind, symbol = "sequence", "[-]"
+    kind, symbol, lists_children = "sequence", "[-]", True
 
     def initialise(self, tick: TickState) -> None:
         self.index = 0
@@ -203,7 +205,7 @@ class Sequence(Composite):
 class TryInOrder(Composite):
     """The first child that succeeds; fails when every child failed."""
 
-    kind, symbol = "try_in_order", "[?]"
+    kind, symbol, lists_children = "try_in_order", "[?]", True
 
     def initialise(self, tick: TickState) -> None:
         self.index = 0
@@ -390,8 +392,6 @@ class SegmentLeaf(Node):
 
     # -- setup: bind and compile once, before any motion ------------------------------
     def setup(self, run: RunContext) -> None:
-        from .binding import bind_segment
-
         self.run = run
         task = run.task
         try:
@@ -405,8 +405,7 @@ class SegmentLeaf(Node):
         self._compile_conditions(run.world.observe())   # every condition resolves now, or never
         seg = self.segment
         self.timeout = seg.timeout if seg.timeout is not None else DEFAULT_SEGMENT_TIMEOUT
-        self.columns = (("t", "cycle", "segment") + run.world.trace_columns
-                        + tuple(self.binding.signals))
+        self.columns = BASE_COLUMNS + run.world.trace_columns + tuple(self.binding.signals)
         self.panels = tuple(self.binding.plot_panels) + tuple(run.world.plot_panels)
 
     def _compile_conditions(self, obs: Any) -> tuple[Check, Check | None]:
@@ -434,6 +433,9 @@ class SegmentLeaf(Node):
         self.t0 = obs.t
         self.primitive.initialise(obs)
         self.signals = self.primitive.internals()
+        if tuple(self.signals) != b.signals:      # the trace columns are the declared signals
+            raise PlanError(f"primitive {b.name}: internals() gives {', '.join(self.signals) or 'nothing'} "
+                            f"but it declares signals {', '.join(b.signals) or 'none'}; make them agree")
         self.requested = None                     # the primitive's last command, before the envelope
         self._append = run.trace.begin_segment(self._cycle, seg.id, self.columns, self.panels, self.path).rows.append
         self._trace_values = run.world.trace_values
@@ -570,8 +572,6 @@ def render(root: Node, task: TaskSpec) -> str:
 
 
 def _segment_line(task: TaskSpec, leaf: SegmentLeaf) -> str:
-    from .binding import primitive_name
-
     try:
         seg = task.segment(leaf.segment_id)
     except KeyError:

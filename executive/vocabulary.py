@@ -113,9 +113,11 @@ def load_plugin(vocabulary: Vocabulary, plugin: str) -> None:
             module = importlib.import_module(plugin)
     except PluginError:
         raise
-    except ImportError as exc:
+    except ModuleNotFoundError as exc:
         raise PluginError(f"plugin {plugin!r} cannot be imported ({exc}); give a module on the Python "
                           "path or a path to a .py file") from None
+    except Exception as exc:  # the plugin's own code failed: say where, in one line
+        raise PluginError(f"plugin {plugin!r} failed while importing: {_where_failed(exc)}") from None
     register = getattr(module, "register", None)
     if not callable(register):
         raise PluginError(f"plugin {plugin!r} has no register(vocabulary) function")
@@ -123,6 +125,15 @@ def load_plugin(vocabulary: Vocabulary, plugin: str) -> None:
         register(vocabulary)
     except PluginError:
         raise
-    except (TypeError, ValueError) as exc:
-        raise PluginError(f"plugin {plugin!r}: register failed: {exc}") from None
+    except Exception as exc:
+        raise PluginError(f"plugin {plugin!r}: register(vocabulary) failed: {_where_failed(exc)}") from None
     vocabulary.plugins.append(plugin)
+
+
+def _where_failed(exc: BaseException) -> str:
+    """``Type: message (file:line)`` of the innermost frame of ``exc``."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    place = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    return f"{type(exc).__name__}: {exc}{place}"

@@ -230,3 +230,15 @@ def test_a_missing_plugin_is_one_clear_error(kb, capsys):
     code = main(["--plugin", "no_such_module_anywhere", "kb", "list"])
     err = capsys.readouterr().err
     assert code == 2 and "no_such_module_anywhere" in err and "Traceback" not in err
+
+
+def test_a_plugin_that_fails_says_where_in_one_line(kb, tmp_path, capsys):
+    broken = tmp_path / "broken_plugin.py"
+    broken.write_text("def register(vocabulary):\n    vocabulary.add_primitive(object)\n")
+    code = main(["--plugin", str(broken), "kb", "list"])
+    err = capsys.readouterr().err
+    assert code == 2 and "lacks name, Parameters" in err and "Traceback" not in err
+    broken.write_text("import math\nx = 1 / 0\n")
+    code = main(["--plugin", str(broken), "kb", "list"])
+    err = capsys.readouterr().err
+    assert code == 2 and "ZeroDivisionError" in err and "broken_plugin.py:2" in err
