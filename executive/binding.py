@@ -87,11 +87,15 @@ def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, Object
     guard = Guard(bare, limits, where) if limits is not None else None
     inner = guard or bare
     driven = inner
-    if cls.output != world.command_interface:
-        factory = vocabulary.adapters.get((cls.output, world.command_interface))
+    robot = vocabulary.robots.get(world.robot)
+    if robot is None:
+        raise BindingError(f"{where}: the world's robot {world.robot!r} is not a declared robot "
+                           f"(robots: {', '.join(vocabulary.robots)})")
+    if cls.output != robot.accepts:
+        factory = vocabulary.adapters.get((cls.output, robot.accepts))
         if factory is None:
-            raise BindingError(f"{where}: {name} commands {cls.output}, robot {world.robot} takes "
-                               f"{world.command_interface}, and no adapter joins the two "
+            raise BindingError(f"{where}: {name} commands {cls.output}, robot {robot.name} takes "
+                               f"{robot.accepts}, and no adapter joins the two "
                                f"(adapters: {', '.join(f'{a} -> {b}' for a, b in vocabulary.adapters) or 'none'})")
         try:
             driven = factory(inner, bare)

@@ -76,7 +76,6 @@ class ArmSlideWorld:
     """An LWR holding the handle of a drawer or tray: the ``World`` protocol with an arm."""
 
     robot = "lwr"
-    command_interface = "joint_torques"
     senses = frozenset({"position", "velocity", "force", "orientation"})
     trace_columns = EE_COLUMNS + tuple(f"true_{n}" for n in TRUTH + GRIP_TRUTH)
     plot_panels: tuple[Panel, ...] = ()

@@ -82,7 +82,6 @@ class DoughTableWorld:
     """
 
     robot = "lwr"
-    command_interface = "joint_torques"
     senses = frozenset({"position", "velocity", "force", "orientation", "area"})
     trace_columns = EE_COLUMNS + tuple(f"true_{n}" for n in TRUTH)
     plot_panels = (

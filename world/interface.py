@@ -129,8 +129,8 @@ def ee_trace_values(obs: Observation, command: Command) -> list[float]:
 class World(Protocol):
     """What the executive needs of a world (a scene with its robot and objects).
 
-    ``robot`` names the robot; ``command_interface`` the commands it takes
-    (``cartesian_force``, ``joint_torques``, ...); ``senses`` what it can sense (``position``,
+    ``robot`` names its robot (a ``world.scenes.Robot``: what commands it takes);
+    ``senses`` what it can sense (``position``,
     ``velocity``, ``force``, ``orientation``, ``area``, ``tactile``, ...), checked when a
     condition is compiled. ``trace_columns`` / ``trace_values`` are the world's part of
     every trace row (what it senses, the command, its true state); ``plot_panels`` how to
@@ -139,7 +139,6 @@ class World(Protocol):
     """
 
     robot: str
-    command_interface: str
     senses: frozenset[str]
     trace_columns: tuple[str, ...]
     plot_panels: tuple[Panel, ...]

@@ -152,7 +152,6 @@ class SlideWorld:
     ``World`` protocol for the seed's Appendix A point end effector."""
 
     robot = "point"
-    command_interface = "cartesian_force"
     senses = frozenset({"position", "velocity", "force"})
     trace_columns = EE_COLUMNS + tuple(f"true_{n}" for n in TRUTH)
     plot_panels: tuple[Panel, ...] = ()     # the slide's position is in the primitive's panels

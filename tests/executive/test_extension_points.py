@@ -30,7 +30,7 @@ PLUGIN = str(Path(__file__).resolve())
 class TrackWorld:
     """A point on a track: x' = commanded velocity (with a first-order lag), no DART."""
 
-    robot, command_interface = "toy_point", CARTESIAN_VELOCITY
+    robot = "toy_point"
     senses = frozenset({"position", "velocity"})
     trace_columns = ("pos_x", "vel_x", "cmd_vx", "true_x")
     plot_panels = (Panel("track position (m)", (("pos_x", "x"), ("true_x", "x (true)"))),)

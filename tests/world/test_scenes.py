@@ -34,3 +34,16 @@ def test_wrong_objects_or_options_are_clear_errors():
         build_scene("drawer_cabinet", {"drawer": example_drawer()}, gravity=0.0)
     with pytest.raises(ValueError, match="differs from its name"):
         build_scene("drawer_cabinet", {"cabinet": example_drawer()})
+
+
+def test_every_scene_builds_worlds_of_its_declared_robots():
+    from knowexec.world.scenes import ROBOTS, SCENES
+
+    for scene in SCENES.values():
+        for robot in scene.robots:
+            assert robot in ROBOTS
+            world = scene.build(robot=robot)
+            assert world.robot == robot
+            assert set(world.trace_columns) >= {"pos_x", "force_x", "cmd_x"}
+            assert len(world.trace_values(world.observe(), world.hold_command(world.observe()))) \
+                == len(world.trace_columns)
