@@ -79,7 +79,7 @@ def main(argv=None) -> int:
                      for c in cols]
             print(f"{name:<20} {label:<22}" + "".join(cells), flush=True)
     print("safety_stop: the envelope ended the run (a force above the task's limit for longer than its 'for'); "
-          "failed: the abort (sensed force norm > 150 N)")
+          "failed: the segment's abort (the arm tasks: sensed or commanded force norm > 150 N)")
     return 0
 
 
