@@ -22,15 +22,13 @@ from __future__ import annotations
 import difflib
 import json
 import os
-import re
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator, TypeVar
 
 import jsonschema
 import numpy as np
-import yaml
 from referencing import Registry, Resource
 
 from knowexec.transforms import RIGID_EXPECTED, rigid_defect
@@ -39,9 +37,12 @@ from .errors import SpecError
 from .gmm import read_lasa_gmm
 from .spec import (
     PLAN_KINDS, Condition, FrictionSpec, IOSpec, Limits, Model, ModelFile, ObjectSpec,
-    PhaseSpec, PlanNode, SegmentSpec, Spec, TaskSpec,
+    PhaseSpec, PlanNode, SegmentSpec, SourceMap, Spec, TaskSpec,
 )
 from .vocabulary import COMBINATORS, CONDITION_SCHEMA_ID, ConditionVocabulary, fingerprint
+from .yamlfile import Doc as _Doc
+from .yamlfile import PathKey as Path_
+from .yamlfile import bad_character, dump_all, fmt_path, read_docs
 
 SCHEMA_DIR = Path(__file__).with_name("schemas")
 
@@ -61,140 +62,8 @@ KIND_FIELDS: dict[str, tuple[str, ...]] = {
 }
 _OBJECT_ATTRS = ("pose", "mass", "load", "friction", "travel", "mesh")
 
-Path_ = tuple[str | int, ...]
-
-
-# ----------------------------------------------------------------------------- YAML with lines
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads ``1e-3`` / ``2E5`` as floats (YAML 1.2 style)."""
-
-
-_FLOAT_RE = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
-_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
-
-
-class _Dumper(yaml.SafeDumper):
-    """SafeDumper that quotes what ``_Loader`` would read back as a number; flow style for
-    lists and mappings of scalars."""
-
-
-_Dumper.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
-
-
-def _scalar(x: Any) -> bool:
-    return not isinstance(x, (list, tuple, dict))
-
-
-def _represent_list(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
-    return dumper.represent_sequence("tag:yaml.org,2002:seq", data,
-                                     flow_style=all(_scalar(x) for x in data))
-
-
-def _represent_dict(dumper: yaml.SafeDumper, data: dict) -> yaml.Node:
-    flow = all(_scalar(v) for v in data.values()) or not data
-    return dumper.represent_mapping("tag:yaml.org,2002:map", data.items(), flow_style=flow)
-
-
-_Dumper.add_representer(list, _represent_list)
-_Dumper.add_representer(tuple, _represent_list)
-_Dumper.add_representer(dict, _represent_dict)
-
-
-@dataclass(frozen=True)
-class _Doc:
-    """One YAML document: its data and the 1-based line of every path in it."""
-
-    path: Path
-    data: Any
-    lines: dict[Path_, int]
-    index: int = 0
-
-    def line(self, p: Path_) -> int | None:
-        """Line of ``p``, or of its nearest ancestor that has one."""
-        p = tuple(p)
-        while p not in self.lines and p:
-            p = p[:-1]
-        return self.lines.get(p)
-
-    def err(self, p: Path_, expected: str, got: Any = ..., **kw: Any) -> SpecError:
-        args = () if got is ... else (got,)
-        return SpecError(self.path, self.line(p), fmt_path(p) or None, expected, *args, **kw)
-
-
-def fmt_path(p: Path_) -> str:
-    """``('segments', 0, 'threshold')`` -> ``segments[0].threshold``."""
-    out = ""
-    for part in p:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out
-
-
-def _build(loader: _Loader, node: yaml.Node, p: Path_, doc_lines: dict[Path_, int],
-           file: Path, depth: int = 0) -> Any:
-    if depth > 100:
-        raise SpecError(file, node.start_mark.line + 1, fmt_path(p) or None,
-                        "a tree of at most 100 levels", problem="nesting too deep (recursive alias?)")
-    if isinstance(node, yaml.ScalarNode):
-        return loader.construct_object(node)
-    if isinstance(node, yaml.SequenceNode):
-        out = []
-        for i, child in enumerate(node.value):
-            doc_lines[p + (i,)] = child.start_mark.line + 1
-            out.append(_build(loader, child, p + (i,), doc_lines, file, depth + 1))
-        return out
-    if isinstance(node, yaml.MappingNode):
-        result: dict[Any, Any] = {}
-        for knode, vnode in node.value:
-            line = knode.start_mark.line + 1
-            if knode.tag == "tag:yaml.org,2002:merge":
-                raise SpecError(file, line, fmt_path(p) or None, "plain keys",
-                                problem="YAML merge keys (<<) are not supported; write the keys out")
-            if not isinstance(knode, yaml.ScalarNode):
-                raise SpecError(file, line, fmt_path(p) or None, "a plain key",
-                                problem="a mapping key must be a plain value, not a list or mapping")
-            key = loader.construct_object(knode)
-            if key in result:
-                raise SpecError(file, line, fmt_path(p + (key,)), "each key once",
-                                problem=f"duplicate key {key!r} (first at line {doc_lines[p + (key,)]})")
-            doc_lines[p + (key,)] = line
-            result[key] = _build(loader, vnode, p + (key,), doc_lines, file, depth + 1)
-        return result
-    raise SpecError(file, node.start_mark.line + 1, fmt_path(p) or None, "YAML data")  # pragma: no cover
-
-
-def _read_docs(path: Path) -> list[_Doc]:
-    """All YAML documents of ``path`` with line marks; SpecError on syntax errors."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SpecError(path, None, None, "an existing file", problem="file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(path, None, None, "a readable UTF-8 file", problem=f"cannot read: {exc}") from None
-    loader = _Loader(text)
-    docs: list[_Doc] = []
-    try:
-        while loader.check_node():
-            node = loader.get_node()
-            if node is None:  # pragma: no cover
-                continue
-            lines: dict[Path_, int] = {(): node.start_mark.line + 1}
-            data = _build(loader, node, (), lines, path)
-            if data is None:
-                continue
-            docs.append(_Doc(path, data, lines, len(docs)))
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        line = mark.line + 1 if mark is not None else None
-        what = " ".join(x for x in (exc.context, exc.problem) if x)
-        raise SpecError(path, line, None, "valid YAML", problem=f"YAML syntax error: {what}") from None
-    except yaml.YAMLError as exc:
-        raise SpecError(path, None, None, "valid YAML", problem=f"YAML error: {exc}") from None
-    finally:
-        loader.dispose()
-    if not docs:
-        raise SpecError(path, 1, None, "a task, segment or object spec", problem="the file holds no spec")
-    return docs
+#: Longest file name (one path component) and path a spec may reference.
+MAX_NAME, MAX_PATH = 255, 1024
 
 
 # ----------------------------------------------------------------------------- schemas
@@ -238,13 +107,19 @@ def _expected(schema: Any) -> str:
     return "a valid value"
 
 
-def _schema_errors(doc: _Doc, kind: str, vocabulary: ConditionVocabulary, base: Path_ = (),
-                   data: Any = None) -> list[SpecError]:
+#: Schema errors after which a document can still be built (and checked further).
+_NON_BLOCKING = frozenset({"additionalProperties"})
+
+
+def _schema_errors(doc: _Doc, kind: str, vocabulary: ConditionVocabulary) -> tuple[list[SpecError], bool]:
+    """The document's schema errors, sorted by line, and whether they keep it from being
+    built (an unknown key does not: the other checks still run and are reported too)."""
     validator = _validators(vocabulary)[kind]
-    data = doc.data if data is None else data
     out: list[tuple[int, str, SpecError]] = []
-    for e in validator.iter_errors(data):
-        for se in _translate(doc, base + tuple(e.absolute_path), e):
+    blocking = False
+    for e in validator.iter_errors(doc.data):
+        blocking = blocking or e.validator not in _NON_BLOCKING
+        for se in _translate(doc, tuple(e.absolute_path), e):
             out.append((se.line or 0, se.field or "", se))
     out.sort(key=lambda t: (t[0], t[1]))
     seen, result = set(), []
@@ -253,7 +128,7 @@ def _schema_errors(doc: _Doc, kind: str, vocabulary: ConditionVocabulary, base: 
         if key not in seen:
             seen.add(key)
             result.append(se)
-    return result
+    return result, blocking
 
 
 def _is_condition_schema(schema: dict) -> bool:
@@ -338,9 +213,71 @@ def _kind_or_error(doc: _Doc) -> str:
 
 # ----------------------------------------------------------------------------- checks and building
 
+T = TypeVar("T")
+
+
 def _raise_all(errors: list[SpecError]) -> None:
     if errors:
         raise errors[0].with_others(errors[1:])
+
+
+@dataclass
+class LoadedFile:
+    """What loading one file gave: its specs and every file that was read for them."""
+
+    path: Path
+    specs: list[Spec]
+    files: list[Path] = field(default_factory=list)   # spec files read (the file itself first)
+    model_files: list[Path] = field(default_factory=list)
+
+
+@dataclass
+class _Load:
+    """One file being loaded: where references may point, the vocabulary, and every problem
+    found so far (checks go on after one fails, so a file's errors are reported together)."""
+
+    out: LoadedFile
+    vocabulary: ConditionVocabulary
+    root: Path                        # references must stay below this folder ...
+    allow_outside: bool = False       # ... unless the user allows otherwise
+    errors: list[SpecError] = field(default_factory=list)
+
+    def add(self, exc: SpecError) -> None:
+        self.errors.extend((exc, *exc.others))
+
+    def attempt(self, fn: Callable[[], T], default: T) -> T:
+        """``fn()``, or ``default`` with its SpecError recorded."""
+        try:
+            return fn()
+        except SpecError as exc:
+            self.add(exc)
+            return default
+
+
+def _source_map(doc: _Doc, p: Path_) -> SourceMap:
+    """The lines of the spec at ``p`` in ``doc``, keyed by field paths relative to it."""
+    n = len(p)
+    lines = {fmt_path(k[n:]): line for k, line in doc.lines.items() if k[:n] == p and line is not None}
+    return SourceMap(doc.path.resolve(), fmt_path(p), lines)
+
+
+def _reference(ld: _Load, doc: _Doc, p: Path_, name: str, what: str) -> Path:
+    """The file ``name`` (relative to ``doc``'s folder) as an absolute path: a sensible name,
+    below the loaded file's folder unless outside references are allowed; SpecError otherwise."""
+    bad = bad_character(name)
+    if bad:
+        raise doc.err(p, f"a {what} name", problem=f"the {what} name holds {bad}")
+    longest = max((len(part) for part in Path(name).parts), default=0)
+    if len(name) > MAX_PATH or longest > MAX_NAME:
+        raise doc.err(p, f"a {what} name", problem=f"the {what} name is too long ({len(name)} characters; at most "
+                                                   f"{MAX_NAME} a name and {MAX_PATH} a path)")
+    path = (doc.path.parent / name).resolve()
+    root = ld.root.resolve()
+    if not ld.allow_outside and not path.is_relative_to(root):
+        raise doc.err(p, f"a {what} below the spec's folder",
+                      problem=f"{what} {name} is outside the folder of the loaded spec ({root}); keep it beside "
+                              "or below the spec, or load with --allow-outside")
+    return path
 
 
 def _matrix(doc: _Doc, p: Path_, rows: list) -> np.ndarray:
@@ -350,8 +287,8 @@ def _matrix(doc: _Doc, p: Path_, rows: list) -> np.ndarray:
         raise doc.err(p, "a 4x4 rigid transform of finite numbers", problem="contains inf or nan")
     defect = rigid_defect(m)
     if defect is not None:
-        field = p + (defect.row,) if defect.row is not None else p
-        raise doc.err(field, RIGID_EXPECTED, problem=f"expected {RIGID_EXPECTED}; {defect}")
+        field_ = p + (defect.row,) if defect.row is not None else p
+        raise doc.err(field_, RIGID_EXPECTED, problem=f"expected {RIGID_EXPECTED}; {defect}")
     return m
 
 
@@ -366,30 +303,31 @@ def _condition(data: Any) -> Condition:
 def parse_condition(data: Any, vocabulary: ConditionVocabulary, where: str = "<condition>") -> Condition:
     """Validate and parse a condition given as Python data (e.g. from a CLI option)."""
     doc = _Doc(Path(where), data, {(): None})  # type: ignore[dict-item]
-    _raise_all(_schema_errors(doc, "condition", vocabulary))
+    _raise_all(_schema_errors(doc, "condition", vocabulary)[0])
     return _condition(data)
 
 
-def _plan(doc: _Doc, p: Path_, data: dict, ids: dict[float, int]) -> PlanNode:
+def _plan(ld: _Load, doc: _Doc, p: Path_, data: dict, ids: dict[float, int] | None) -> PlanNode:
     """Schema-valid plan data -> PlanNode; each node has exactly one kind, every segment leaf
-    names a segment of the task."""
+    names a segment of the task (``ids``; None: not known, unchecked); problems recorded."""
     kinds = [k for k in data if k in PLAN_KINDS]
     if len(kinds) != 1:
         found = ", ".join(map(str, kinds)) or "none"
-        raise doc.err(p, "one plan node kind", problem=f"a plan node has exactly one of {', '.join(PLAN_KINDS)} "
-                                                        f"(and optionally name); found: {found}")
+        ld.add(doc.err(p, "one plan node kind", problem=f"a plan node has exactly one of {', '.join(PLAN_KINDS)} "
+                                                         f"(and optionally name); found: {found}"))
+        return PlanNode("sequence")
     kind = kinds[0]
     value, here = data[kind], p + (kind,)
     name = data.get("name")
     if kind == "segment":
-        if float(value) not in ids:
-            raise doc.err(here, "the id of one of the task's segments", value,
-                          problem=f"plan segment {value} is not a segment of this task"
-                                  f" (segment ids: {', '.join(f'{i:g}' for i in ids)})")
+        if ids is not None and float(value) not in ids:
+            ld.add(doc.err(here, "the id of one of the task's segments", value,
+                           problem=f"plan segment {value} is not a segment of this task"
+                                   f" (segment ids: {', '.join(f'{i:g}' for i in ids)})"))
         return PlanNode("segment", segment=float(value), name=name)
     if kind in ("sequence", "try_in_order"):
-        return PlanNode(kind, tuple(_plan(doc, here + (i,), c, ids) for i, c in enumerate(value)), name=name)
-    child = (_plan(doc, here + ("do",), value["do"], ids),)
+        return PlanNode(kind, tuple(_plan(ld, doc, here + (i,), c, ids) for i, c in enumerate(value)), name=name)
+    child = (_plan(ld, doc, here + ("do",), value["do"], ids),)
     if kind == "retry":
         return PlanNode(kind, child, times=int(value["times"]), name=name)
     if kind == "timeout":
@@ -397,129 +335,128 @@ def _plan(doc: _Doc, p: Path_, data: dict, ids: dict[float, int]) -> PlanNode:
     return PlanNode(kind, child, stop=_condition(value["stop"]), cycles=int(value["cycles"]), name=name)
 
 
-def _json_compatible(doc: _Doc, p: Path_, value: Any) -> None:
+def _json_compatible(ld: _Load, doc: _Doc, p: Path_, value: Any) -> None:
     """Free-form mappings are stored as JSON: string keys, JSON values only."""
     if isinstance(value, dict):
         for k, v in value.items():
             if not isinstance(k, str):
-                raise doc.err(p + (k,), "text keys", problem=f"keys must be text, got {k!r}")
-            _json_compatible(doc, p + (k,), v)
+                ld.add(doc.err(p + (k,), "text keys", problem=f"keys must be text, got {k!r}"))
+                continue
+            _json_compatible(ld, doc, p + (k,), v)
     elif isinstance(value, list):
         for i, v in enumerate(value):
-            _json_compatible(doc, p + (i,), v)
+            _json_compatible(ld, doc, p + (i,), v)
     elif not (value is None or isinstance(value, (str, bool, int, float))):
-        raise doc.err(p, "a number, text, true/false, a list or a mapping", value)
+        ld.add(doc.err(p, "a number, text, true/false, a list or a mapping", value))
 
 
-def _model(doc: _Doc, p: Path_, data: dict) -> Model:
-    files = []
-    for j, mf in enumerate(data["modelfile"]):
-        q = p + ("modelfile", j)
-        path = (doc.path.parent / mf["name"]).resolve()
-        if not path.is_file():
-            raise doc.err(q + ("name",), "an existing model file",
-                          problem=f"model file not found: {path} (names are relative to {doc.path.parent})")
-        if data["modeltype"] in GMM_MODELTYPES and path.suffix.lower() in GMM_SUFFIXES:
-            try:
-                read_lasa_gmm(path)
-            except SpecError as exc:
-                raise doc.err(q + ("name",), "a GMM file in the LASA text layout",
-                              problem=f"model file does not parse: {exc}") from None
-        files.append(ModelFile(
-            name=mf["name"], path=path,
-            input=IOSpec(mf["input"]["type"], tuple(mf["input"]["dim"])),
-            output=IOSpec(mf["output"]["type"], tuple(mf["output"]["dim"])),
-            dt=float(mf["dt"]) if "dt" in mf else None,
-            gmmtype=mf.get("gmmtype"),
-        ))
-    return Model(data["modeltype"], tuple(files))
+def _model_file(ld: _Load, doc: _Doc, q: Path_, modeltype: str, mf: dict) -> ModelFile:
+    path = _reference(ld, doc, q + ("name",), mf["name"], "model file")
+    if not path.is_file():
+        raise doc.err(q + ("name",), "an existing model file",
+                      problem=f"model file not found: {path} (names are relative to {doc.path.parent})")
+    if modeltype in GMM_MODELTYPES and path.suffix.lower() in GMM_SUFFIXES:
+        try:
+            read_lasa_gmm(path)
+        except SpecError as exc:
+            raise doc.err(q + ("name",), "a GMM file in the LASA text layout",
+                          problem=f"model file does not parse: {exc}") from None
+    return ModelFile(name=mf["name"], path=path,
+                     input=IOSpec(mf["input"]["type"], tuple(mf["input"]["dim"])),
+                     output=IOSpec(mf["output"]["type"], tuple(mf["output"]["dim"])),
+                     dt=float(mf["dt"]) if "dt" in mf else None, gmmtype=mf.get("gmmtype"))
 
 
-def _segment(doc: _Doc, p: Path_, data: dict, source: Path) -> SegmentSpec:
+def _model(ld: _Load, doc: _Doc, p: Path_, data: dict) -> Model:
+    files = [ld.attempt(lambda j=j, mf=mf: _model_file(ld, doc, p + ("modelfile", j), data["modeltype"], mf), None)
+             for j, mf in enumerate(data["modelfile"])]
+    return Model(data["modeltype"], tuple(f for f in files if f is not None))
+
+
+def _segment(ld: _Load, doc: _Doc, p: Path_, data: dict, source: Path) -> SegmentSpec:
     """Schema-valid segment data -> SegmentSpec (checks the attractor and the model files)."""
     if "parameters" in data:
-        _json_compatible(doc, p + ("parameters",), data["parameters"])
+        _json_compatible(ld, doc, p + ("parameters",), data["parameters"])
     return SegmentSpec(
         id=float(data["id"]),
         object=data["object"],
-        attractor=_matrix(doc, p + ("attractor",), data["attractor"]),
+        attractor=ld.attempt(lambda: _matrix(doc, p + ("attractor",), data["attractor"]), np.eye(4)),
         threshold=float(data["threshold"]),
-        model=tuple(_model(doc, p + ("model", i), m) for i, m in enumerate(data.get("model", []))),
+        model=tuple(_model(ld, doc, p + ("model", i), m) for i, m in enumerate(data.get("model", []))),
         primitive=data.get("primitive"),
         stop=_condition(data["stop"]) if "stop" in data else None,
         abort=_condition(data["abort"]) if "abort" in data else None,
         timeout=float(data["timeout"]) if "timeout" in data else None,
         parameters=dict(data.get("parameters", {})),
         source=source,
+        origin=_source_map(doc, p),
     )
 
 
-@dataclass
-class LoadedFile:
-    """What loading one file gave: its specs and every file that was read for them."""
-
-    path: Path
-    specs: list[Spec]
-    files: list[Path] = field(default_factory=list)   # spec files read (the file itself first)
-    model_files: list[Path] = field(default_factory=list)
-
-
-def _segment_file(path: Path, ref: _Doc, ref_path: Path_, out: LoadedFile,
-                  vocabulary: ConditionVocabulary) -> SegmentSpec:
-    """A segment referenced from a task's ``segments:`` list."""
+def _segment_file(ld: _Load, ref: _Doc, ref_path: Path_, name: str) -> SegmentSpec | None:
+    """A segment referenced from a task's ``segments:`` list (None if it cannot be read)."""
+    path = _reference(ld, ref, ref_path, name, "segment file")
     if not path.is_file():
         raise ref.err(ref_path, "an existing segment file",
                       problem=f"segment file not found: {path} (names are relative to {ref.path.parent})")
-    docs = _read_docs(path)
+    docs = read_docs(path)
     if len(docs) != 1 or _kind_or_error(docs[0]) != "segment":
         kinds = ", ".join(detect_kind(d.data) or "?" for d in docs)
         raise ref.err(ref_path, "a file holding one segment",
                       problem=f"{path} is not a segment file (it holds: {kinds})")
     doc = docs[0]
-    _raise_all(_schema_errors(doc, "segment", vocabulary))
-    seg = _segment(doc, (), doc.data, path.resolve())
-    out.files.append(path.resolve())
-    return seg
+    errors, blocking = _schema_errors(doc, "segment", ld.vocabulary)
+    for e in errors:
+        ld.add(e)
+    if blocking:
+        return None
+    ld.out.files.append(path)
+    return _segment(ld, doc, (), doc.data, path)
 
 
-def _task(doc: _Doc, out: LoadedFile, source: Path, vocabulary: ConditionVocabulary) -> TaskSpec:
+def _task(ld: _Load, doc: _Doc, source: Path) -> TaskSpec:
     data = doc.data
     segments: list[SegmentSpec] = []
     first_at: dict[float, int] = {}
+    complete = True                  # every segment read: only then are the ids below checked
     for i, entry in enumerate(data["segments"]):
         if isinstance(entry, str):
-            seg = _segment_file(doc.path.parent / entry, doc, ("segments", i), out, vocabulary)
+            seg = ld.attempt(lambda i=i, entry=entry: _segment_file(ld, doc, ("segments", i), entry), None)
         else:
-            seg = _segment(doc, ("segments", i), entry, source)
+            seg = _segment(ld, doc, ("segments", i), entry, source)
+        if seg is None:
+            complete = False
+            continue
         if seg.id in first_at:
-            raise doc.err(("segments", i), "segment ids unique within the task",
-                          problem=f"duplicate segment id {seg.id} (also segments[{first_at[seg.id]}])")
+            ld.add(doc.err(("segments", i), "segment ids unique within the task",
+                           problem=f"duplicate segment id {seg.id} (also segments[{first_at[seg.id]}])"))
+            continue
         first_at[seg.id] = i
         segments.append(seg)
     table_2_2 = [k for k in ("sequence", "stop", "cycles") if k in data]
     if "plan" in data and table_2_2:
-        raise doc.err((table_2_2[0],), "plan: or sequence:, not both",
-                      problem=f"a task gives either plan: or the Table 2.2 form (sequence:, stop:, cycles:), "
-                              f"not both; move {', '.join(table_2_2)} into the plan (a repeat_until node)")
+        ld.add(doc.err((table_2_2[0],), "plan: or sequence:, not both",
+                       problem=f"a task gives either plan: or the Table 2.2 form (sequence:, stop:, cycles:), "
+                               f"not both; move {', '.join(table_2_2)} into the plan (a repeat_until node)"))
     if "plan" not in data and "sequence" not in data:
-        raise doc.err((), "a plan", problem="a task needs sequence: (Table 2.2: with stop: and cycles:) "
-                                            "or plan: (a tree of plan nodes)")
-    plan = _plan(doc, ("plan",), data["plan"], first_at) if "plan" in data else None
-    for i, sid in enumerate(data.get("sequence", ())):
+        ld.add(doc.err((), "a plan", problem="a task needs sequence: (Table 2.2: with stop: and cycles:) "
+                                             "or plan: (a tree of plan nodes)"))
+    plan = _plan(ld, doc, ("plan",), data["plan"], first_at if complete else None) if "plan" in data else None
+    for i, sid in enumerate(data.get("sequence", ()) if complete else ()):
         if float(sid) not in first_at:
-            raise doc.err(("sequence", i), "the id of one of the task's segments", sid,
-                          problem=f"sequence id {sid} is not a segment of this task"
-                                  f" (segment ids: {', '.join(str(s) for s in first_at)})")
+            ld.add(doc.err(("sequence", i), "the id of one of the task's segments", sid,
+                           problem=f"sequence id {sid} is not a segment of this task"
+                                   f" (segment ids: {', '.join(str(s) for s in first_at)})"))
     if "initial_state" in data:
-        _json_compatible(doc, ("initial_state",), data["initial_state"])
+        _json_compatible(ld, doc, ("initial_state",), data["initial_state"])
     phase = None
     if "phase" in data:
         bounds = [float(b) for b in data["phase"]["bounds"]]
         for i in range(1, len(bounds)):
             if not bounds[i] > bounds[i - 1]:
-                raise doc.err(("phase", "bounds", i), "bounds increasing", data["phase"]["bounds"][i],
-                              problem=f"expected bounds increasing: bounds[{i}] = {bounds[i]} is not"
-                                      f" above bounds[{i - 1}] = {bounds[i - 1]}")
+                ld.add(doc.err(("phase", "bounds", i), "bounds increasing", data["phase"]["bounds"][i],
+                               problem=f"expected bounds increasing: bounds[{i}] = {bounds[i]} is not"
+                                       f" above bounds[{i - 1}] = {bounds[i - 1]}"))
         phase = PhaseSpec(dict(data["phase"]["by"]), tuple(bounds))
     limits = None
     if "limits" in data:
@@ -544,33 +481,34 @@ def _task(doc: _Doc, out: LoadedFile, source: Path, vocabulary: ConditionVocabul
         plan=plan,
         limits=limits,
         source=source,
+        origin=_source_map(doc, ()),
     )
 
 
-def _object(doc: _Doc, source: Path) -> ObjectSpec:
+def _object(ld: _Load, doc: _Doc, source: Path) -> ObjectSpec:
     data = doc.data
     kind = data["kind"]
     allowed = KIND_FIELDS[kind]
     for key in data:
-        if key not in ("object", "kind") and key not in allowed:
-            owners = [k for k, v in KIND_FIELDS.items() if key in v]
-            raise doc.err((key,), f"a field of a {kind}",
-                          problem=f"{key!r} is not a field of a {kind} object (it is for: "
-                                  f"{', '.join(owners)}); fields of a {kind}: {', '.join(allowed)}")
+        owners = [k for k, v in KIND_FIELDS.items() if key in v]
+        if key not in ("object", "kind") and key not in allowed and owners:   # others: the schema's
+            ld.add(doc.err((key,), f"a field of a {kind}",
+                           problem=f"{key!r} is not a field of a {kind} object (it is for: "
+                                   f"{', '.join(owners)}); fields of a {kind}: {', '.join(allowed)}"))
     friction = None
     if "friction" in data:
         f = data["friction"]
         if f["static"] < f["coulomb"]:
-            raise doc.err(("friction", "static"), "static >= coulomb", f["static"],
-                          problem=f"expected static >= coulomb (stiction), got static {f['static']}"
-                                  f" < coulomb {f['coulomb']}")
+            ld.add(doc.err(("friction", "static"), "static >= coulomb", f["static"],
+                           problem=f"expected static >= coulomb (stiction), got static {f['static']}"
+                                   f" < coulomb {f['coulomb']}"))
         friction = FrictionSpec(float(f["static"]), float(f["coulomb"]), float(f.get("viscous", 0.0)),
                                 float(f.get("stribeck_velocity", 0.01)))
     extra = {k: (float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
              for k, v in data.items() if k not in ("object", "kind") + _OBJECT_ATTRS}
     return ObjectSpec(
         object=data["object"], kind=kind,
-        pose=_matrix(doc, ("pose",), data["pose"]) if "pose" in data else np.eye(4),
+        pose=ld.attempt(lambda: _matrix(doc, ("pose",), data["pose"]), np.eye(4)) if "pose" in data else np.eye(4),
         mass=float(data["mass"]) if "mass" in data else None,
         load=float(data.get("load", 0.0)),
         friction=friction,
@@ -578,24 +516,58 @@ def _object(doc: _Doc, source: Path) -> ObjectSpec:
         mesh=data.get("mesh"),
         extra=extra,
         source=source,
+        origin=_source_map(doc, ()),
     )
 
 
-def load_file(path: str | Path, vocabulary: ConditionVocabulary) -> LoadedFile:
-    """A file's specs and every file read for them (SpecError if anything is wrong).
+def _spec_key(spec: Spec) -> tuple[str, Any] | None:
+    """What a spec is named by within a file (tasks, objects, standalone segments)."""
+    if isinstance(spec, TaskSpec):
+        return ("task", spec.task)
+    if isinstance(spec, ObjectSpec):
+        return ("object", spec.object)
+    if isinstance(spec, SegmentSpec):
+        return ("segment", spec.id)
+    return None
+
+
+_BUILDERS: dict[str, Callable[[_Load, _Doc, Path], Spec]] = {
+    "task": _task,
+    "segment": lambda ld, doc, path: _segment(ld, doc, (), doc.data, path),
+    "object": _object,
+}
+
+
+def load_file(path: str | Path, vocabulary: ConditionVocabulary, *, allow_outside: bool = False) -> LoadedFile:
+    """A file's specs and every file read for them. Every problem of the file is found
+    before one SpecError is raised listing them all (file, line, field each). Files it
+    references must lie in or below its folder unless ``allow_outside``.
     ``vocabulary``: the condition kinds a spec may name (``executive.vocabulary``)."""
     shown = Path(path)               # errors name the file as the user wrote it
     path = shown.resolve()
-    out = LoadedFile(path, [], [path])
-    for doc in _read_docs(shown):
-        kind = _kind_or_error(doc)
-        _raise_all(_schema_errors(doc, kind, vocabulary))
-        if kind == "task":
-            out.specs.append(_task(doc, out, path, vocabulary))
-        elif kind == "segment":
-            out.specs.append(_segment(doc, (), doc.data, path))
-        else:
-            out.specs.append(_object(doc, path))
+    ld = _Load(LoadedFile(path, [], [path]), vocabulary, path.parent, allow_outside)
+    defined: dict[tuple[str, Any], int | None] = {}
+    for doc in read_docs(shown):
+        kind = ld.attempt(lambda doc=doc: _kind_or_error(doc), None)
+        if kind is None:
+            continue
+        errors, blocking = _schema_errors(doc, kind, vocabulary)
+        for e in errors:
+            ld.add(e)
+        if blocking:
+            continue
+        spec = _BUILDERS[kind](ld, doc, path)
+        key = _spec_key(spec)
+        line = doc.line(())
+        if key in defined:
+            ld.add(doc.err((), f"each {key[0]} once in a file",
+                           problem=f"{key[0]} {key[1]!r} is defined twice in this file (also at line {defined[key]}); "
+                                   "give one of them another name"))
+            continue
+        defined[key] = line
+        ld.out.specs.append(spec)
+    _raise_all(sorted(ld.errors, key=lambda e: (e.file != str(shown), e.file or "", e.line or 0)))
+    out = ld.out
     for spec in out.specs:
         for seg in (spec.segments if isinstance(spec, TaskSpec) else
                     (spec,) if isinstance(spec, SegmentSpec) else ()):
@@ -605,14 +577,14 @@ def load_file(path: str | Path, vocabulary: ConditionVocabulary) -> LoadedFile:
 
 # ----------------------------------------------------------------------------- public API
 
-def load_spec_file(path: str | Path, vocabulary: ConditionVocabulary) -> list[Spec]:
+def load_spec_file(path: str | Path, vocabulary: ConditionVocabulary, *, allow_outside: bool = False) -> list[Spec]:
     """All specs of one file (a task, a segment or an object; several if ``---``-separated).
 
     A task's ``segments:`` entries that are strings are segment files relative to the
     task file. Raises SpecError (file, line, field, what was expected) and returns nothing
     if anything in the file - or in a file it references - is wrong.
     """
-    return list(load_file(path, vocabulary).specs)
+    return list(load_file(path, vocabulary, allow_outside=allow_outside).specs)
 
 
 def load_task_file(path: str | Path, vocabulary: ConditionVocabulary) -> TaskSpec:
@@ -767,5 +739,4 @@ def spec_to_data(spec: Spec) -> dict[str, Any]:
 def dump_spec_yaml(spec: Spec | list[Spec]) -> str:
     """The SPEC-FORMAT YAML of a spec (or ``---``-separated specs); loads back to equal specs."""
     specs = spec if isinstance(spec, list) else [spec]
-    return yaml.dump_all([spec_to_data(s) for s in specs], Dumper=_Dumper, sort_keys=False,
-                         allow_unicode=True, width=100, default_flow_style=False)
+    return dump_all([spec_to_data(s) for s in specs])

@@ -28,6 +28,36 @@ class Condition:
 
 
 @dataclass(frozen=True)
+class SourceMap:
+    """Where a spec was read from: its file, the YAML path of the spec in it (``segments[1]``
+    for a segment inline in a task; empty for a document) and the line of every field, so
+    errors found later (binding, the preflight) can name the file, line and field."""
+
+    file: Path
+    prefix: str
+    lines: dict[str, int] = field(default_factory=dict)   # field path relative to the spec -> line
+
+    def field_path(self, rel: str) -> str:
+        """The field's path in the file (``segments[1].parameters.gamma``)."""
+        if not self.prefix:
+            return rel
+        return self.prefix + ("" if not rel else f"[{rel[1:]}" if rel.startswith("[") else f".{rel}")
+
+    def line(self, rel: str) -> int | None:
+        """The line of ``rel``, or of its nearest ancestor that has one."""
+        while rel:
+            if rel in self.lines:
+                return self.lines[rel]
+            cut = max(rel.rfind("."), rel.rfind("["))
+            rel = rel[:cut] if cut > 0 else ""
+        return self.lines.get("")
+
+
+#: Fields of a spec that are not its content (left out of equality).
+_NOT_CONTENT = ("source", "origin")
+
+
+@dataclass(frozen=True)
 class IOSpec:
     """Input or output of a model: its type (Position, Velocity, Force, ...) and dims."""
 
@@ -70,6 +100,7 @@ class SegmentSpec:
     timeout: float | None = None   # s; reaching it fails the segment
     parameters: dict[str, Any] = field(default_factory=dict)  # primitive parameters
     source: Path | None = None     # the file this segment was loaded from
+    origin: SourceMap | None = field(default=None, repr=False)   # lines of its fields (when loaded)
 
     def __eq__(self, other: object) -> bool:  # numpy arrays need an explicit comparison
         if not isinstance(other, SegmentSpec):
@@ -77,7 +108,7 @@ class SegmentSpec:
         return all(
             np.array_equal(getattr(self, f), getattr(other, f)) if f == "attractor"
             else getattr(self, f) == getattr(other, f)
-            for f in self.__dataclass_fields__ if f != "source"
+            for f in self.__dataclass_fields__ if f not in _NOT_CONTENT
         )
 
     __hash__ = None  # type: ignore[assignment]
@@ -159,6 +190,7 @@ class TaskSpec:
     plan: PlanNode | None = None   # the general plan form; None: the Table 2.2 fields above
     limits: Limits | None = None   # the safety envelope
     source: Path | None = None
+    origin: SourceMap | None = field(default=None, repr=False, compare=False)
 
     def segment(self, segment_id: float) -> SegmentSpec:
         for s in self.segments:
@@ -202,6 +234,7 @@ class ObjectSpec:
     mesh: str | None = None        # rigid objects: shipped shape name or a path
     extra: dict[str, Any] = field(default_factory=dict)  # kind-specific fields, kept verbatim
     source: Path | None = None
+    origin: SourceMap | None = field(default=None, repr=False)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ObjectSpec):
@@ -209,7 +242,7 @@ class ObjectSpec:
         return all(
             np.array_equal(getattr(self, f), getattr(other, f)) if f == "pose"
             else getattr(self, f) == getattr(other, f)
-            for f in self.__dataclass_fields__ if f != "source"
+            for f in self.__dataclass_fields__ if f not in _NOT_CONTENT
         )
 
     __hash__ = None  # type: ignore[assignment]
