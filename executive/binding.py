@@ -59,22 +59,26 @@ def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, Object
                  vocabulary: Any, limits: Limits | None = None) -> Binding:
     """The primitive for ``segment`` in ``world``, inside ``limits``; BindingError with a fix."""
     where = f"task {task.task}, segment {segment.id:g}"
+
+    def fail(field: str, detail: str) -> BindingError:
+        return BindingError(f"{where}: {detail}", field=field, detail=detail)
+
     if segment.object not in objects:
-        raise BindingError(f"{where}: object {segment.object!r} is not in the knowledge base; load its spec")
+        raise fail("object", f"object {segment.object!r} is not in the knowledge base; load its spec")
     obj = objects[segment.object]
     name = primitive_name(segment)
     cls = vocabulary.primitives.get(name)
     if cls is None:
         known = ", ".join(sorted(vocabulary.primitives))
-        raise BindingError(f"{where}: primitive {name!r} is not available in this version of knowexec "
-                           f"(available: {known}); set the segment's 'primitive:' field")
+        raise fail("primitive", f"primitive {name!r} is not available in this version of knowexec "
+                                f"(available: {known}); set the segment's 'primitive:' field")
     if cls.object_kinds is not None and obj.kind not in cls.object_kinds:
-        raise BindingError(f"{where}: {name} acts on a {' or '.join(cls.object_kinds)}; "
-                           f"object {obj.object} is a {obj.kind}")
+        raise fail("object", f"{name} acts on a {' or '.join(cls.object_kinds)}; "
+                             f"object {obj.object} is a {obj.kind}")
     try:
         parameters = parameters_from(cls.Parameters, segment.parameters)
     except ParameterError as exc:
-        raise BindingError(f"{where}: {name}: {exc}") from None
+        raise fail(f"parameters.{exc.field}" if exc.field else "parameters", f"{name}: {exc}") from None
     attractor = attractor_in_world(segment, obj)
     resolved = ResolvedSegment(
         id=segment.id, attractor=attractor, attractor_local=np.asarray(segment.attractor, dtype=float),
@@ -83,23 +87,23 @@ def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, Object
     try:
         bare = cls.from_segment(resolved)
     except (TypeError, ValueError) as exc:
-        raise BindingError(f"{where}: {name}: {exc}") from None
+        raise fail("attractor", f"{name}: {exc}") from None
     guard = Guard(bare, limits, where) if limits is not None else None
     inner = guard or bare
     driven = inner
     robot = vocabulary.robots.get(world.robot)
     if robot is None:
-        raise BindingError(f"{where}: the world's robot {world.robot!r} is not a declared robot "
-                           f"(robots: {', '.join(vocabulary.robots)})")
+        raise fail("primitive", f"the world's robot {world.robot!r} is not a declared robot "
+                                f"(robots: {', '.join(vocabulary.robots)})")
     if cls.output != robot.accepts:
         factory = vocabulary.adapters.get((cls.output, robot.accepts))
         if factory is None:
-            raise BindingError(f"{where}: {name} commands {cls.output}, robot {robot.name} takes "
-                               f"{robot.accepts}, and no adapter joins the two "
-                               f"(adapters: {', '.join(f'{a} -> {b}' for a, b in vocabulary.adapters) or 'none'})")
+            adapters = ", ".join(f"{a} -> {b}" for a, b in vocabulary.adapters) or "none"
+            raise fail("primitive", f"{name} commands {cls.output}, robot {robot.name} takes {robot.accepts}, "
+                                    f"and no adapter joins the two (adapters: {adapters})")
         try:
             driven = factory(inner, bare)
         except (TypeError, ValueError) as exc:
-            raise BindingError(f"{where}: {name} on robot {world.robot}: {exc}") from None
+            raise fail("primitive", f"{name} on robot {world.robot}: {exc}") from None
     return Binding(name, driven, bare, guard, attractor[:3, 3].copy(), tuple(cls.signals),
                    tuple(cls.plot_panels))

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Any
 
@@ -47,6 +47,12 @@ class ConditionContext:
     where: str = "condition"         # for messages: e.g. "task drawer_opening, segment 1, stop"
     senses: frozenset[str] | None = None   # what the world senses (World.senses); None: unchecked
     signals: frozenset[str] | None = None  # what the primitive reports; None: unchecked
+    field: str | None = None         # the condition's spec field (``stop``, ``abort.any[1].force_above``)
+
+    def error(self, detail: str, arg: str | None = None) -> "ConditionError":
+        """A ConditionError naming ``where`` and the field (``arg``: one of the condition's arguments)."""
+        field = self.field if arg is None or self.field is None else f"{self.field}.{arg}"
+        return ConditionError(f"{self.where}: {detail}", field=field, detail=detail)
 
 
 class Check:
@@ -111,8 +117,8 @@ class Args:
     def __getitem__(self, key: str) -> Any:
         return self.values[key]
 
-    def error(self, message: str) -> ConditionError:
-        return ConditionError(f"{self.ctx.where}: {self.kind}: {message}")
+    def error(self, message: str, arg: str | None = None) -> ConditionError:
+        return self.ctx.error(f"{self.kind}: {message}", arg)
 
     def frame_pose(self, key: str) -> np.ndarray | None:
         """The 4x4 pose of the object named by argument ``key`` (None for the world frame)."""
@@ -121,8 +127,8 @@ class Args:
             return None
         if frame not in self.ctx.object_poses:
             known = ", ".join(["world", *self.ctx.object_poses])
-            raise ConditionError(f"{self.ctx.where}: {self.kind}.{key} names {frame!r}, which is not an "
-                                 f"object of this task (known frames: {known})")
+            raise self.ctx.error(f"{self.kind}.{key} names {frame!r}, which is not an object of this task "
+                                 f"(known frames: {known})", key)
         return np.asarray(self.ctx.object_poses[frame], dtype=float)
 
 
@@ -148,18 +154,18 @@ def _resolve_args(kind: ConditionKind, cond: Condition, ctx: ConditionContext) -
     known = [a.name for a in kind.args]
     unknown = sorted(set(given) - set(known))
     if unknown:
-        raise ConditionError(f"{ctx.where}: {kind.name} has no argument(s) {', '.join(unknown)} "
-                             f"(its arguments: {', '.join(known) or 'none'})")
+        raise ctx.error(f"{kind.name} has no argument(s) {', '.join(unknown)} "
+                        f"(its arguments: {', '.join(known) or 'none'})", unknown[0])
     values: dict[str, Any] = {}
     for a in kind.args:
         if a.name not in given:
             if a.required:
-                raise ConditionError(f"{ctx.where}: {kind.name}.{a.name} is required ({a.type.text})")
+                raise ctx.error(f"{kind.name}.{a.name} is required ({a.type.text})", a.name)
             values[a.name] = a.default
             continue
         problem = _problem(given[a.name], a.type)
         if problem:
-            raise ConditionError(f"{ctx.where}: {kind.name}.{a.name} {problem}, got {given[a.name]!r}")
+            raise ctx.error(f"{kind.name}.{a.name} {problem}, got {given[a.name]!r}", a.name)
         values[a.name] = given[a.name]
     return Args(values, kind.name, ctx)
 
@@ -169,15 +175,17 @@ def compile_condition(cond: Condition, ctx: ConditionContext,
     """Resolve ``cond`` against the segment that starts; raises ConditionError with a fix.
     ``kinds``: the condition kinds of the vocabulary (default: the built-in ones)."""
     kinds = BUILTIN if kinds is None else kinds
+    here = None if ctx.field is None else f"{ctx.field}.{cond.kind}"
     if cond.kind in COMBINATORS:
         if not cond.children:
-            raise ConditionError(f"{ctx.where}: '{cond.kind}' needs a non-empty list of conditions")
-        return _Combine([compile_condition(c, ctx, kinds) for c in cond.children], every=cond.kind == "all")
+            raise replace(ctx, field=here).error(f"'{cond.kind}' needs a non-empty list of conditions")
+        return _Combine([compile_condition(c, replace(ctx, field=None if here is None else f"{here}[{i}]"), kinds)
+                         for i, c in enumerate(cond.children)], every=cond.kind == "all")
     kind = kinds.get(cond.kind)
     if kind is None:
-        raise ConditionError(f"{ctx.where}: unknown condition {cond.kind!r} "
-                             f"(known: {', '.join([*kinds, *COMBINATORS])})")
-    return kind.compile(_resolve_args(kind, cond, ctx))
+        raise replace(ctx, field=here).error(f"unknown condition {cond.kind!r} "
+                                             f"(known: {', '.join([*kinds, *COMBINATORS])})")
+    return kind.compile(_resolve_args(kind, cond, replace(ctx, field=here)))
 
 
 def default_stop() -> Condition:
@@ -228,8 +236,8 @@ class _AttractorReached(Check):
 def _attractor_reached(args: Args) -> Check:
     ctx = args.ctx
     if ctx.attractor_position is None:
-        raise ConditionError(f"{ctx.where}: attractor_reached needs a segment's attractor; a task's stop "
-                             "may watch positions, forces, areas or time instead (e.g. position_past)")
+        raise ctx.error("attractor_reached needs a segment's attractor; a task's stop may watch positions, "
+                        "forces, areas or time instead (e.g. position_past)")
     threshold = ctx.threshold if args["threshold"] is None else float(args["threshold"])
     return _AttractorReached(ctx.attractor_position, threshold)
 

@@ -107,9 +107,13 @@ class Node:
 
     # -- life cycle --------------------------------------------------------------------
     def setup(self, run: RunContext) -> None:
+        """Once, before the run: this node and all below it (raises at the first SetupError)."""
+        for node in self.walk():
+            node.setup_self(run)
+
+    def setup_self(self, run: RunContext) -> None:
+        """This node's own part of the setup (the preflight calls it node by node)."""
         self.run = run
-        for child in self.children:
-            child.setup(run)
 
     def initialise(self, tick: TickState) -> None:
         """Called when the node starts running (again after it ended)."""
@@ -285,14 +289,14 @@ class RepeatUntil(Composite):
         run = self.run
         ctx = ConditionContext(tick_obs.t, None, 0.0, run.object_poses, tick_obs.position,
                                where=f"task {run.task.task}, {self.where}", senses=run.world.senses,
-                               signals=frozenset())
+                               signals=frozenset(), field=self.where)
         try:
             return compile_condition(self.stop_condition, ctx, run.vocabulary.conditions)
         except ConditionError as exc:
-            raise PlanError(str(exc)) from None
+            raise PlanError(str(exc), field=exc.field, detail=exc.detail) from None
 
-    def setup(self, run: RunContext) -> None:
-        super().setup(run)
+    def setup_self(self, run: RunContext) -> None:
+        super().setup_self(run)
         self._compile(run.world.observe())
 
     def initialise(self, tick: TickState) -> None:
@@ -391,14 +395,15 @@ class SegmentLeaf(Node):
         return self.name or f"segment {self.segment_id:g}"
 
     # -- setup: bind and compile once, before any motion ------------------------------
-    def setup(self, run: RunContext) -> None:
+    def setup_self(self, run: RunContext) -> None:
         self.run = run
         task = run.task
         try:
             self.segment = task.segment(self.segment_id)
         except KeyError:
-            raise PlanError(f"task {task.task}, {self.path}: no segment with id {self.segment_id:g} "
-                            f"(segment ids: {', '.join(f'{s.id:g}' for s in task.segments)})") from None
+            detail = (f"{self.path}: no segment with id {self.segment_id:g} "
+                      f"(segment ids: {', '.join(f'{s.id:g}' for s in task.segments)})")
+            raise PlanError(f"task {task.task}, {detail}", field="plan", detail=detail) from None
         self.binding = bind_segment(task, self.segment, run.objects, run.world, run.vocabulary,
                                     limits=task.limits)
         self.primitive, self.guard = self.binding.primitive, self.binding.guard
@@ -415,13 +420,13 @@ class SegmentLeaf(Node):
         def ctx(field_name: str) -> ConditionContext:
             return ConditionContext(obs.t, b.attractor_position, seg.threshold, run.object_poses,
                                     obs.position, where=f"{where}, {field_name}", senses=run.world.senses,
-                                    signals=frozenset(b.signals))
+                                    signals=frozenset(b.signals), field=field_name)
         try:
             kinds = run.vocabulary.conditions
             stop = compile_condition(seg.stop or default_stop(), ctx("stop"), kinds)
             abort = compile_condition(seg.abort, ctx("abort"), kinds) if seg.abort else None
         except ConditionError as exc:
-            raise PlanError(str(exc)) from None
+            raise PlanError(str(exc), field=exc.field, detail=exc.detail) from None
         return stop, abort
 
     # -- the life cycle -----------------------------------------------------------------

@@ -14,7 +14,10 @@ from .errors import SetupError
 
 
 class WorldSetupError(SetupError):
-    """The task's world cannot be built from its specs (names the task, object, field)."""
+    """The task's world cannot be built from its specs (names the task, object, field);
+    ``obj`` names the object whose spec is at fault (None: the task's)."""
+
+    obj: str | None = None
 
 
 def build_world(task: TaskSpec, objects: dict[str, ObjectSpec], vocabulary: Any = None, *,
@@ -24,21 +27,27 @@ def build_world(task: TaskSpec, objects: dict[str, ObjectSpec], vocabulary: Any 
         from .vocabulary import default_vocabulary
         vocabulary = default_vocabulary()
     scenes = vocabulary.scenes
+
+    def fail(field: str, detail: str, obj: str | None = None) -> WorldSetupError:
+        error = WorldSetupError(f"task {task.task}: {detail}", field=field, detail=detail)
+        error.obj = obj
+        return error
+
     if task.world is None:
-        raise WorldSetupError(f"task {task.task}: no 'world:' given (known worlds: {', '.join(scenes)})")
+        raise fail("world", f"no 'world:' given (known worlds: {', '.join(scenes)})")
     scene = scenes.get(task.world)
     if scene is None:
-        raise WorldSetupError(f"task {task.task}: unknown world {task.world!r} (known worlds: {', '.join(scenes)})")
+        raise fail("world", f"unknown world {task.world!r} (known worlds: {', '.join(scenes)})")
     robot = task.robot or scene.default_robot
     if robot not in scene.robots:
-        raise WorldSetupError(f"task {task.task}: world {task.world} has no robot {robot!r}; "
-                              f"set 'robot:' to one of {', '.join(scene.robots)}")
+        raise fail("robot", f"world {task.world} has no robot {robot!r}; set 'robot:' to one of "
+                            f"{', '.join(scene.robots)}")
     missing = [n for n in task.name if n not in objects]
     if missing:
-        raise WorldSetupError(f"task {task.task}: object(s) {', '.join(missing)} are not in the knowledge base; "
-                              "load their object specs with `knowexec kb load FILE`")
+        raise fail("name", f"object(s) {', '.join(missing)} are not in the knowledge base; load their object "
+                           "specs with `knowexec kb load FILE`")
     try:
         return scene.world({n: objects[n] for n in task.name}, robot, seed=seed,
                            initial_state=task.initial_state, **options)
     except SceneError as exc:
-        raise WorldSetupError(f"task {task.task}: world {task.world}: {exc}") from None
+        raise fail(exc.field or "world", f"world {task.world}: {exc}", exc.obj) from None

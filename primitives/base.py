@@ -84,6 +84,7 @@ class ParameterError(ValueError):
 
     def __init__(self, field_path: str, problem: str) -> None:
         self.field = field_path
+        self.problem = problem
         super().__init__(f"parameters.{field_path}: {problem}" if field_path else f"parameters: {problem}")
 
 
@@ -103,7 +104,8 @@ def parameters_from(cls: type, given: Mapping[str, Any] | None, path: str = "") 
         for k in unknown:
             close = difflib.get_close_matches(str(k), known, n=1, cutoff=0.6)
             hints_text.append(f"{k}" + (f" (did you mean {close[0]!r}?)" if close else ""))
-        raise ParameterError(path, f"unknown parameter(s) {', '.join(hints_text)}; known: {', '.join(known)}")
+        raise ParameterError(_join(path, str(unknown[0])),
+                             f"unknown parameter(s) {', '.join(hints_text)}; known: {', '.join(known)}")
     values: dict[str, Any] = {}
     for f in fields(cls):
         if not f.init or f.name not in given:

@@ -32,7 +32,12 @@ from .slide import SlideParams, SlideWorld
 
 
 class SceneError(ValueError):
-    """A scene cannot be built as asked (names the scene, object or field)."""
+    """A scene cannot be built as asked (names the scene, object or field). ``obj``: the object
+    whose spec is at fault (None: the task's), ``field``: the field at fault in that spec."""
+
+    def __init__(self, message: str, *, obj: str | None = None, field: str | None = None) -> None:
+        super().__init__(message)
+        self.obj, self.field = obj, field
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,8 @@ class Scene:
         """The world holding ``params`` (world parameters; default the examples), run by ``robot``."""
         robot = robot or self.default_robot
         if robot not in self.robots:
-            raise SceneError(f"scene {self.name} has no robot {robot!r}; its robots: {', '.join(self.robots)}")
+            raise SceneError(f"scene {self.name} has no robot {robot!r}; its robots: {', '.join(self.robots)}",
+                             field="robot")
         params = self.examples() if params is None else params
         self.check(params)
         make = self.robots[robot]
@@ -98,7 +104,7 @@ class Scene:
         wrong = [f"{n} is a {o.kind}" for n, o in objects.items() if o.kind not in self.object_kinds]
         if wrong:
             raise SceneError(f"world {self.name} holds objects of kind {', '.join(self.object_kinds)}; "
-                             + "; ".join(wrong))
+                             + "; ".join(wrong), field="name")
         params = {n: self.params_of(o) for n, o in objects.items()}
         options.update(self.state_options(initial_state or {}, params))
         return self.build(params, robot, seed=seed, **options)
@@ -106,7 +112,7 @@ class Scene:
 
 def _no_state(state: Mapping[str, Any]) -> dict[str, Any]:
     if state:
-        raise SceneError(f"this scene takes no initial_state (got {dict(state)})")
+        raise SceneError(f"this scene takes no initial_state (got {dict(state)})", field="initial_state")
     return {}
 
 
@@ -131,7 +137,8 @@ def slide_params(obj: Any) -> SlideParams:
     """A drawer/tray object description as the world's ``SlideParams``."""
     missing = [f for f in ("mass", "friction", "travel") if getattr(obj, f) is None]
     if missing:
-        raise SceneError(f"{_where(obj)}: a {obj.kind} needs {', '.join(missing)}; add them to its spec")
+        raise SceneError(f"{_where(obj)}: a {obj.kind} needs {', '.join(missing)}; add them to its spec",
+                         obj=obj.object, field="")
     kwargs: dict[str, Any] = {}
     contact = obj.extra.get("closing_contact")   # shape checked by the spec loader
     if contact is not None:
@@ -144,13 +151,14 @@ def slide_params(obj: Any) -> SlideParams:
                            static_friction=f.static, coulomb_friction=f.coulomb, viscous=f.viscous,
                            stribeck_velocity=f.stribeck_velocity, travel=obj.travel, **kwargs)
     except ValueError as exc:
-        raise SceneError(f"{_where(obj)}: {exc}") from None
+        raise SceneError(f"{_where(obj)}: {exc}", obj=obj.object, field="") from None
 
 
 def _slide_check(kind: str) -> Callable[[Mapping[str, Any]], None]:
     def check(params: Mapping[str, Any]) -> None:
         if len(params) != 1:
-            raise SceneError(f"a {kind} scene holds exactly one object, got {len(params)}: {sorted(params)}")
+            raise SceneError(f"a {kind} scene holds exactly one object, got {len(params)}: {sorted(params)}",
+                             field="name")
         (key, p), = params.items()
         if not isinstance(p, SlideParams):
             raise SceneError(f"object {key!r}: expected SlideParams, got {type(p).__name__}")
@@ -166,7 +174,7 @@ def _slide_state(state: Mapping[str, Mapping[str, float]], params: Mapping[str, 
     for name, values in state.items():
         if name not in params or set(values) - {"position"}:
             raise SceneError(f"initial_state may give the 'position' (m) of the task's drawers and trays "
-                             f"({', '.join(params)}); got {name}: {dict(values)}")
+                             f"({', '.join(params)}); got {name}: {dict(values)}", field="initial_state")
         out["initial_position"] = float(values["position"])
     return out
 
@@ -220,14 +228,15 @@ def dough_placement(obj: Any) -> PlacedDough:
     try:
         params = DoughParams(**given)
     except ValueError as exc:
-        raise SceneError(f"{_where(obj)}: {exc}") from None
+        raise SceneError(f"{_where(obj)}: {exc}", obj=obj.object, field="") from None
     pose = np.asarray(obj.pose, dtype=float)
     return PlacedDough(params, (float(pose[0, 3]), float(pose[1, 3])), float(pose[2, 3]))
 
 
 def _dough_check(params: Mapping[str, Any]) -> None:
     if len(params) != 1:
-        raise SceneError(f"the dough table holds exactly one dough, got {len(params)}: {sorted(params)}")
+        raise SceneError(f"the dough table holds exactly one dough, got {len(params)}: {sorted(params)}",
+                         field="name")
     (key, p), = params.items()
     if not isinstance(p, (PlacedDough, DoughParams)):
         raise SceneError(f"object {key!r}: expected PlacedDough or DoughParams, got {type(p).__name__}")
