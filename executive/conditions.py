@@ -56,7 +56,9 @@ class ConditionContext:
 
 
 class Check:
-    """A compiled condition. ``__call__`` returns True when it holds; ``describe`` says what it is."""
+    """A compiled condition. ``__call__`` returns True when it holds; ``describe`` says what it
+    is; ``explain`` how far it is from holding now, and ``holding`` which of its leaves hold
+    (both for messages and events at a segment's end, not for the control tick)."""
 
     text: str = ""
 
@@ -65,6 +67,21 @@ class Check:
 
     def describe(self) -> str:
         return self.text
+
+    def explain(self, obs: Any, signals: Mapping[str, float], command: Any = None) -> str:
+        """What the condition watches reads now (default: whether it holds)."""
+        return f"{self.text}: {'holds' if self(obs, signals, command) else 'does not hold'}"
+
+    def holding(self, obs: Any, signals: Mapping[str, float], command: Any = None) -> list[str]:
+        """The leaves that hold now (re-evaluated with the same observation: timers unchanged)."""
+        return [self.text] if self(obs, signals, command) else []
+
+
+def _closeness(value: float, limit: float, unit: str, scale: float = 1.0) -> str:
+    """``value`` against the ``limit`` it must pass, saying when it is just outside (within 10 %)."""
+    shown = f"{value * scale:.3g} {unit} (limit {limit * scale:.3g} {unit})"
+    near = limit != 0.0 and abs(value - limit) <= 0.1 * abs(limit)
+    return shown + (", just outside" if near else "")
 
 
 class _HeldFor(Check):
@@ -102,6 +119,13 @@ class _Combine(Check):
                 if c(obs, signals, command):
                     held = True
         return held
+
+    def explain(self, obs, signals, command=None):
+        joiner = "; and " if self.every else "; or "
+        return "(" + joiner.join(c.explain(obs, signals, command) for c in self.children) + ")"
+
+    def holding(self, obs, signals, command=None):
+        return [text for c in self.children for text in c.holding(obs, signals, command)]
 
 
 # ----------------------------------------------------------------------------- compiling
@@ -185,7 +209,19 @@ def compile_condition(cond: Condition, ctx: ConditionContext,
     if kind is None:
         raise replace(ctx, field=here).error(f"unknown condition {cond.kind!r} "
                                              f"(known: {', '.join([*kinds, *COMBINATORS])})")
-    return kind.compile(_resolve_args(kind, cond, replace(ctx, field=here)))
+    check = kind.compile(_resolve_args(kind, cond, replace(ctx, field=here)))
+    return check if isinstance(check, Check) else _Foreign(check)
+
+
+class _Foreign(Check):
+    """A plugin's check that is not a ``Check``: any callable with ``describe()``."""
+
+    def __init__(self, check: Any) -> None:
+        self.check = check
+        self.text = check.describe() if hasattr(check, "describe") else repr(check)
+
+    def __call__(self, obs, signals, command=None):
+        return self.check(obs, signals, command)
 
 
 def default_stop() -> Condition:
@@ -232,6 +268,10 @@ class _AttractorReached(Check):
         x, y, z = x - self.tx, y - self.ty, z - self.tz
         return x * x + y * y + z * z <= self._threshold2
 
+    def explain(self, obs, signals, command=None):
+        d = math.dist(obs.position.tolist(), (self.tx, self.ty, self.tz))
+        return f"attractor at {_closeness(d, self.threshold, 'mm', 1e3)}"
+
 
 def _attractor_reached(args: Args) -> Check:
     ctx = args.ctx
@@ -251,6 +291,10 @@ class _ForceCompare(Check):
         self.axis, self.value, self.above, self.text = axis, value, above, text
 
     def __call__(self, obs, signals, command=None):
+        component = self._component(obs, command)
+        return component > self.value if self.above else component < self.value
+
+    def _component(self, obs, command) -> float:
         if self.commanded:        # what the primitive asked for (zero before its first command)
             f = _ZERO3 if command is None else command.force
         else:
@@ -260,8 +304,10 @@ class _ForceCompare(Check):
         elif self.rotation_t is not None:
             f = self.rotation_t @ f
         x, y, z = f.tolist()
-        component = math.sqrt(x * x + y * y + z * z) if self.axis is None else (x, y, z)[self.axis]
-        return component > self.value if self.above else component < self.value
+        return math.sqrt(x * x + y * y + z * z) if self.axis is None else (x, y, z)[self.axis]
+
+    def explain(self, obs, signals, command=None):
+        return f"{self.text}: now {_closeness(self._component(obs, command), self.value, 'N')}"
 
 
 def _force_compare(above: bool) -> Callable[[Args], Check]:
@@ -294,6 +340,9 @@ class _PositionPast(Check):
         c = self._coordinate(obs.position)
         return c >= self.value if self.increasing else c <= self.value
 
+    def explain(self, obs, signals, command=None):
+        return f"{self.text}: at {_closeness(self._coordinate(obs.position), self.value, 'm')}"
+
 
 def _position_past(args: Args) -> Check:
     pose = args.frame_pose("object")
@@ -320,6 +369,12 @@ class _SpeedBelow(Check):
             self.since = obs.t
         return obs.t - self.since >= self.duration - 1e-12
 
+    def explain(self, obs, signals, command=None):
+        speed = float(np.linalg.norm(obs.velocity))
+        held = 0.0 if self.since is None else obs.t - self.since
+        return (f"speed {_closeness(speed, math.sqrt(self._value2), 'mm/s', 1e3)}, below it for {held:.3g} s "
+                f"of {self.duration:g} s")
+
 
 def _speed_below(args: Args) -> Check:
     return _SpeedBelow(float(args["value"]), float(args["for"]))
@@ -332,6 +387,9 @@ class _Elapsed(Check):
 
     def __call__(self, obs, signals, command=None):
         return obs.t >= self.t_end - 1e-12
+
+    def explain(self, obs, signals, command=None):
+        return f"{self.text}: {max(0.0, self.t_end - obs.t):.3g} s to go"
 
 
 def _elapsed(args: Args) -> Check:
@@ -350,6 +408,12 @@ class _AreaAtLeast(Check):
                 f"{self.where}: area_at_least watches the area of {self.obj!r}, "
                 "but this world reports no area for it; use an object of kind 'dough'")
         return state.area >= self.value
+
+    def explain(self, obs, signals, command=None):
+        state = obs.objects.get(self.obj)
+        area = None if state is None else state.area
+        return f"{self.text}: " + ("no area perceived" if area is None else
+                                   f"now {_closeness(area, self.value, 'cm^2', 1e4)}")
 
 
 def _area_at_least(args: Args) -> Check:

@@ -474,7 +474,8 @@ class SegmentLeaf(Node):
             self.reason = str(exc)
             return FAILED
         if obs.t >= self._t_timeout:
-            self.reason = f"no stop after {self.timeout:g} s ({self.stop_check.describe()} not met)"
+            self.reason = (f"no stop after {self.timeout:g} s ({self.stop_check.describe()} not met; at the "
+                           f"timeout: {self.stop_check.explain(obs, signals, requested)})")
             return TIMED_OUT
         command = self._update(obs)
         guard = self.guard
@@ -502,9 +503,15 @@ class SegmentLeaf(Node):
         run.outcomes.append(SegmentOutcome(
             self._cycle, seg.id, b.name, status, self.reason, self.t0, obs.t,
             _distance(obs.position, b.attractor_position), dict(self.signals), self.path))
+        held = {}
+        if status == SUCCEEDED:                 # which branches of an any/all held
+            held = {"held": self.stop_check.holding(obs, self.signals, self.requested)}
+        elif status == FAILED and self.abort_check is not None and self.reason.startswith("abort"):
+            held = {"held": self.abort_check.holding(obs, self.signals, self.requested)}
         run.trace.event(obs.t, "segment_ended",
                         f"cycle {self._cycle}: segment {seg.id:g} ({b.name}) {status}: {self.reason}",
-                        cycle=self._cycle, segment=seg.id, status=status, reason=self.reason, path=self.path)
+                        cycle=self._cycle, segment=seg.id, status=status, reason=self.reason, path=self.path,
+                        **held)
         run.progress.line(f"  cycle {self._cycle} segment {seg.id:g} {b.name} {status}: {self.reason}")
 
     def describe(self) -> str:

@@ -159,3 +159,23 @@ def test_the_source_argument_is_in_the_generated_schema_and_refused_when_wrong(t
         parse_condition({"force_above": {"axis": "norm", "value": 1.0, "source": "guess"}}, vocab)
     with pytest.raises(ConditionError, match="source must be one of sensed or command"):
         compile_condition(Condition("force_above", {"axis": "x", "value": 1.0, "source": "guess"}), ctx())
+
+
+def test_explain_says_how_far_a_condition_is_and_when_it_is_just_outside():
+    check = compile_condition(Condition("all", children=(
+        Condition("attractor_reached", {"threshold": 0.01}), Condition("speed_below", {"value": 0.005, "for": 0.2}))),
+        ctx())
+    o = obs(p=(0.5, 0.1 - 0.0105, 0.4), v=(0.0, 0.001, 0.0))
+    check(o, {})
+    text = check.explain(o, {})
+    assert "attractor at 10.5 mm (limit 10 mm), just outside" in text
+    assert "speed 1 mm/s (limit 5 mm/s), below it for 0 s of 0.2 s" in text
+    far = compile_condition(Condition("attractor_reached", {"threshold": 0.01}), ctx())
+    assert "just outside" not in far.explain(obs(p=(0.5, 0.05, 0.4)), {})
+
+
+def test_holding_names_the_branches_that_hold():
+    either = compile_condition(Condition("any", children=(
+        Condition("elapsed", {"seconds": 100.0}), Condition("force_above", {"axis": "z", "value": 5.0}))), ctx())
+    o = obs(f=(0.0, 0.0, 6.0))
+    assert either(o, {}) and either.holding(o, {}) == ["force z > 5 N"]

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from knowexec.executive.cli import main
+from knowexec.executive.conditions import Check
 from knowexec.knowledge.vocabulary import Arg, ConditionKind, name, number
 from knowexec.primitives.base import CARTESIAN_VELOCITY
 from knowexec.world.interface import Command, ObjectState, Observation, Panel
@@ -124,16 +125,13 @@ class ToyGo:
 
 # ----------------------------------------------------------------------------- the toy condition
 
-class _Near:
+class _Near(Check):
     def __init__(self, position: np.ndarray, within: float, obj: str) -> None:
         self.position, self.within = position, within
         self.text = f"within {within:g} m of {obj}"
 
     def __call__(self, obs, signals, command=None):
         return math.dist(obs.position.tolist(), self.position.tolist()) <= self.within
-
-    def describe(self):
-        return self.text
 
 
 def _compile_near(args):

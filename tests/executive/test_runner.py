@@ -54,8 +54,9 @@ def test_drawer_opening_succeeds_and_writes_its_run_folder(opening, drawer, tmp_
     assert np.all(np.diff(data[:, names.index("t")]) > 0)
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["status"] == "succeeded" and summary["segments"][0]["status"] == "succeeded"
-    events = [json.loads(line)["kind"] for line in (folder / "events.jsonl").read_text().splitlines()]
-    assert events == ["task_started", "segment_started", "segment_ended", "task_ended"]
+    records = [json.loads(line) for line in (folder / "events.jsonl").read_text().splitlines()]
+    assert [e["kind"] for e in records] == ["task_started", "segment_started", "segment_ended", "task_ended"]
+    assert records[2]["held"] == ["attractor within 0.01 m", "speed < 0.005 m/s for 0.2 s"]
     png = folder / "plots" / "overview.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob("*.partial"))
@@ -93,6 +94,7 @@ def test_timeout_ends_the_segment_as_timed_out(opening, drawer):
     result = run_task(with_segment(opening, timeout=0.05), drawer)
     assert result.status == TIMED_OUT
     assert "no stop after 0.05 s" in result.reason
+    assert "at the timeout: (attractor at " in result.reason and "speed" in result.reason
     assert result.sim_time == pytest.approx(0.05, abs=2e-3)
 
 
