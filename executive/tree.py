@@ -143,17 +143,6 @@ class Node:
         self.status, self.reason = status, reason or self.reason
         self.terminate(status)
 
-    # -- events of composites (the root's are the task's, written by the runner) ------------
-    def _event_started(self, **data: Any) -> None:
-        if self.parent is not None and self.run is not None:
-            self.run.trace.event(self.run.world.t, "node_started", f"{self.path} started",
-                                 path=self.path, node=self.kind, **data)
-
-    def _event_ended(self, status: str) -> None:
-        if self.parent is not None and self.run is not None:
-            self.run.trace.event(self.run.world.t, "node_ended", f"{self.path} {status}: {self.reason}",
-                                 path=self.path, node=self.kind, status=status, reason=self.reason)
-
     def describe(self) -> str:
         """One line for ``kb show``."""
         return self.label
@@ -169,13 +158,18 @@ class Node:
 
 
 class Composite(Node):
-    """A node with children; its events are node_started / node_ended."""
+    """A node with children; its events are node_started / node_ended (the root's are the
+    task's, task_started / task_ended, written by the runner)."""
 
     def initialise(self, tick: TickState) -> None:
-        self._event_started()
+        if self.parent is not None:
+            self.run.trace.event(self.run.world.t, "node_started", f"{self.path} started",
+                                 path=self.path, node=self.kind)
 
     def terminate(self, status: str) -> None:
-        self._event_ended(status)
+        if self.parent is not None:
+            self.run.trace.event(self.run.world.t, "node_ended", f"{self.path} {status}: {self.reason}",
+                                 path=self.path, node=self.kind, status=status, reason=self.reason)
 
     @staticmethod
     def _failure(child: Node, status: str) -> str:
