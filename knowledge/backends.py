@@ -11,7 +11,9 @@ queries name their graphs (``GRAPH ?g``) and do not depend on it.
 from __future__ import annotations
 
 import json
+import random
 import socket
+import time
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -32,6 +34,11 @@ SERVE_HINT = ("start an endpoint with `oxigraph serve --location DIR --bind 127.
               " (pip install oxigraph), or choose another store with --kb / KNOWEXEC_KB")
 
 
+#: A graph's name in ``replace_graphs``: a named graph's IRI, or DEFAULT_GRAPH.
+GraphName = URIRef | None
+DEFAULT_GRAPH: GraphName = None
+
+
 class Backend(Protocol):
     """Graph-level operations every store offers."""
 
@@ -40,9 +47,10 @@ class Backend(Protocol):
 
     def update(self, sparql: str) -> None: ...
 
-    def replace_graphs(self, graphs: Mapping[URIRef, Graph], drop: Sequence[URIRef] = ()) -> None:
+    def replace_graphs(self, graphs: Mapping[GraphName, Graph], drop: Sequence[GraphName] = ()) -> None:
         """Replace each named graph by the given triples, and drop ``drop`` (atomic where
-        the backend allows it: all at once embedded, per graph remote)."""
+        the backend allows it: all at once embedded, per graph remote). The key
+        ``DEFAULT_GRAPH`` (None) stands for the default graph."""
 
     def graph_names(self) -> set[URIRef]: ...
 
@@ -51,29 +59,46 @@ class Backend(Protocol):
     def close(self) -> None: ...
 
 
-class OxigraphBackend:
-    """The embedded store: pyoxigraph, persistent at ``path`` or in memory when None."""
+#: How long an embedded store waits for another process's lock by default (s): not at all.
+NO_WAIT = 0.0
+_IN_USE_HINT = ("wait for the other knowexec or `oxigraph serve` to finish, or serve the folder"
+                " with `oxigraph serve --location DIR` and use --kb http://127.0.0.1:7878")
 
-    def __init__(self, path: Path | None = None) -> None:
+
+def _is_lock_error(exc: OSError) -> bool:
+    return "lock" in str(exc).lower()
+
+
+def _open_writable(path: Path, lock_wait: float) -> ox.Store | None:
+    """The store at ``path`` for writing, waiting up to ``lock_wait`` s (backing off) while
+    another process holds its lock; None if it still does."""
+    deadline = time.monotonic() + lock_wait
+    delay = 0.02
+    while True:
+        try:
+            return ox.Store(str(path))
+        except OSError as exc:
+            if not _is_lock_error(exc):
+                raise
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return None
+        time.sleep(min(left, delay * random.uniform(0.5, 1.5)))
+        delay = min(delay * 2, 0.5)
+
+
+class OxigraphBackend:
+    """The embedded store: pyoxigraph, persistent at ``path`` or in memory when None.
+
+    Another process (a running knowexec, ``oxigraph serve``) may hold a persistent store's
+    lock: opening waits up to ``lock_wait`` s for it, then reads the store as it is
+    (``if_locked="read"``: writing raises a clear error) or raises (``if_locked="error"``)."""
+
+    def __init__(self, path: Path | None = None, *, lock_wait: float = NO_WAIT, if_locked: str = "read") -> None:
         self.path = Path(path) if path is not None else None
         self.read_only = False
         try:
-            if self.path is None:
-                self._store = ox.Store()
-            else:
-                if self.path.exists() and not self.path.is_dir():
-                    raise KnowledgeError(f"the knowledge base location {self.path} is a file, not a folder",
-                                         hint="give a folder (it is created if missing) or remove the file")
-                self.path.mkdir(parents=True, exist_ok=True)
-                try:
-                    self._store = ox.Store(str(self.path))
-                except OSError as exc:
-                    if "lock" not in str(exc).lower():
-                        raise
-                    # another process (a running knowexec, `oxigraph serve`) holds the store:
-                    # read it as it is now; writing raises a clear error
-                    self._store = ox.Store.read_only(str(self.path))
-                    self.read_only = True
+            self._store = ox.Store() if self.path is None else self._open(lock_wait, if_locked)
         except OSError as exc:
             raise KnowledgeError(
                 f"cannot open the knowledge base at {self.path}: {exc}",
@@ -81,6 +106,22 @@ class OxigraphBackend:
                      " point --kb at that server's URL (e.g. http://127.0.0.1:7878)") from None
         self._vars: dict[str, ox.Variable] = {}
         self._prefixes = dict(Q.USER_PREFIXES)
+
+    def _open(self, lock_wait: float, if_locked: str) -> ox.Store:
+        assert self.path is not None
+        if self.path.exists() and not self.path.is_dir():
+            raise KnowledgeError(f"the knowledge base location {self.path} is a file, not a folder",
+                                 hint="give a folder (it is created if missing) or remove the file")
+        self.path.mkdir(parents=True, exist_ok=True)
+        store = _open_writable(self.path, lock_wait)
+        if store is not None:
+            return store
+        if if_locked != "read":
+            raise KnowledgeError(
+                f"the knowledge base at {self.path} stayed in use by another process for {lock_wait:g} s",
+                hint=_IN_USE_HINT)
+        self.read_only = True
+        return ox.Store.read_only(str(self.path))
 
     def _var(self, name: str) -> ox.Variable:
         try:
@@ -128,9 +169,7 @@ class OxigraphBackend:
         if self.read_only:
             raise KnowledgeError(
                 f"the knowledge base at {self.path} is in use by another process, so this one may only"
-                " read it (loading, editing and recording runs need it to itself)",
-                hint="wait for the other knowexec or `oxigraph serve` to finish, or serve the folder"
-                     " with `oxigraph serve --location DIR` and use --kb http://127.0.0.1:7878")
+                " read it (loading, editing and recording runs need it to itself)", hint=_IN_USE_HINT)
         prefixes = None if _has_prologue(sparql) else self._prefixes
         try:
             self._live().update(sparql, prefixes=prefixes)
@@ -139,12 +178,14 @@ class OxigraphBackend:
         except (OSError, RuntimeError) as exc:
             raise KnowledgeError(f"update failed: {exc}") from None
 
-    def replace_graphs(self, graphs: Mapping[URIRef, Graph], drop: Sequence[URIRef] = ()) -> None:
+    def replace_graphs(self, graphs: Mapping[GraphName, Graph], drop: Sequence[GraphName] = ()) -> None:
         # one SPARQL update = one transaction: every graph is replaced, or nothing changes
-        ops = [f"DROP SILENT GRAPH <{g}>" for g in list(drop) + list(graphs)]
+        ops = ["DROP SILENT DEFAULT" if g is None else f"DROP SILENT GRAPH <{g}>" for g in [*drop, *graphs]]
         for g, triples in graphs.items():
             if len(triples):
-                ops.append(f"INSERT DATA {{ GRAPH <{g}> {{\n{_nt_lines(triples)}\n}} }}")
+                body = _nt_lines(triples)
+                inner = body if g is None else f"GRAPH <{g}> {{\n{body}\n}}"
+                ops.append(f"INSERT DATA {{\n{inner}\n}}")
         if ops:
             self.update(" ;\n".join(ops))
 
@@ -222,11 +263,14 @@ class RdflibMemoryBackend:
         except Exception as exc:
             raise KnowledgeError(f"update failed: {exc}") from None
 
-    def replace_graphs(self, graphs: Mapping[URIRef, Graph], drop: Sequence[URIRef] = ()) -> None:
-        for g in list(drop) + list(graphs):
-            self._ds.remove_graph(g)
+    def replace_graphs(self, graphs: Mapping[GraphName, Graph], drop: Sequence[GraphName] = ()) -> None:
+        for g in [*drop, *graphs]:
+            if g is None:
+                self._ds.default_graph.remove((None, None, None))
+            else:
+                self._ds.remove_graph(g)
         for g, triples in graphs.items():
-            ctx = self._ds.graph(g)
+            ctx = self._ds.default_graph if g is None else self._ds.graph(g)
             for t in triples:
                 ctx.add(t)
 
@@ -297,10 +341,10 @@ class SparqlEndpointBackend:
         self._request("POST", "/update", sparql.encode("utf-8"),
                       {"Content-Type": "application/sparql-update; charset=utf-8"})
 
-    def _store_path(self, g: URIRef) -> str:
-        return "/store?graph=" + urllib.parse.quote(str(g), safe="")
+    def _store_path(self, g: GraphName) -> str:
+        return "/store?default" if g is None else "/store?graph=" + urllib.parse.quote(str(g), safe="")
 
-    def replace_graphs(self, graphs: Mapping[URIRef, Graph], drop: Sequence[URIRef] = ()) -> None:
+    def replace_graphs(self, graphs: Mapping[GraphName, Graph], drop: Sequence[GraphName] = ()) -> None:
         for g in drop:
             self._request("DELETE", self._store_path(g), None, {})
         for g, triples in graphs.items():

@@ -34,10 +34,45 @@ TASK_GRAPH = PROLOGUE + """SELECT ?task ?g WHERE {
   GRAPH ?g { ?task a kx:Task }
 }"""
 
-#: The graph(s) defining a task or object (?spec bound) with their source files. -> ?spec ?g ?source
+#: The graph(s) defining a task or object (bind ?spec, or leave it unbound for all) with
+#: the source file each graph was loaded from. -> ?spec ?g ?source
 SPEC_GRAPH = PROLOGUE + """SELECT ?spec ?g ?source WHERE {
-  GRAPH ?g { ?spec a ?type . OPTIONAL { ?spec kx:sourceFile ?source } }
+  GRAPH ?g { ?spec a ?type . OPTIONAL { ?g kx:sourceFile ?source } }
   FILTER(?type IN (kx:Task, kx:Drawer, kx:Tray, kx:Dough, kx:RigidObject))
+}"""
+
+#: Every top-level spec: tasks and objects (with their names, if they have one), segments
+#: loaded on their own (with their ids), each with its graph and that graph's source file.
+#: -> ?spec ?kind ?name ?id ?g ?source
+CATALOG = PROLOGUE + """SELECT ?spec ?kind ?name ?id ?g ?source WHERE {
+  { GRAPH ?g { ?spec a kx:Task . OPTIONAL { ?spec kx:name ?name } } BIND("task" AS ?kind) }
+  UNION { GRAPH ?g { ?spec a ?type . OPTIONAL { ?spec kx:name ?name } }
+          FILTER(?type IN (kx:Drawer, kx:Tray, kx:Dough, kx:RigidObject)) BIND("object" AS ?kind) }
+  UNION { GRAPH ?g { ?spec a kx:Segment ; kx:segmentId ?id . FILTER NOT EXISTS { ?task kx:hasSegment ?spec } }
+          BIND("segment" AS ?kind) }
+  OPTIONAL { GRAPH ?g { ?g kx:sourceFile ?source } }
+} ORDER BY ?kind ?name ?id ?g"""
+
+#: Loaded spec files: each graph's source, content hash and whether a SPARQL update edited
+#: it. -> ?g ?source ?hash ?edited
+DOCUMENTS = PROLOGUE + """SELECT ?g ?source ?hash ?edited WHERE {
+  GRAPH ?g { ?g a kx:SpecDocument .
+    OPTIONAL { ?g kx:sourceFile ?source } OPTIONAL { ?g kx:contentHash ?hash }
+    OPTIONAL { ?g kx:editedAt ?edited } }
+}"""
+
+#: Every triple of one named graph. Bind ?g. -> ?g ?s ?p ?o
+GRAPH_TRIPLES = """SELECT ?g ?s ?p ?o WHERE { GRAPH ?g { ?s ?p ?o } }"""
+
+#: The triples of one spec and its parts (subjects ?root or below ?prefix) in one graph.
+#: Bind ?g, ?root and ?prefix. -> ?g ?root ?prefix ?s ?p ?o
+SPEC_TRIPLES_IN_GRAPH = """SELECT ?g ?root ?prefix ?s ?p ?o WHERE {
+  GRAPH ?g { ?s ?p ?o } FILTER(?s = ?root || STRSTARTS(STR(?s), ?prefix))
+}"""
+
+#: The episode recorded for a run folder. Bind ?run. -> ?run ?episode
+EPISODE_OF_RUN = PROLOGUE + """SELECT ?run ?episode WHERE {
+  GRAPH ?g { ?episode a SOMA:Episode ; kx:runFolder ?run }
 }"""
 
 #: One-triple lookup: the stop condition of a segment. Bind ?segment. -> ?segment ?condition

@@ -15,10 +15,15 @@ IRIs (deterministic; names are percent-encoded with ``quote(name, safe='')``):
 * everything below a spec: ``<spec>/model/<i>``, ``<spec>/model/<i>/file/<j>``,
   ``.../input``, ``.../output``, ``<spec>/stop``, ``<spec>/abort``, ``<cond>/<k>`` for operands,
   ``<object>/friction`` - so a spec's triples are exactly the subjects ``<spec>`` and ``<spec>/...``;
-* the graph of a loaded file is the file's URI (``Path.resolve().as_uri()``).
+* the graph of a loaded file (``source_graph_iri``) names no machine path: a shipped file
+  ``https://w3id.org/knowexec/kb/graph/shipped/<path below knowledge/shipped>``, any other
+  ``https://w3id.org/knowexec/kb/graph/file/<sha256 of its absolute path, 16 hex>/<file name>``
+  (stable per file, so reloading it replaces its graph and its standalone segments keep
+  their IRIs). Stores written before named graphs by the file's URI (``file_graph_iri``).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -99,14 +104,34 @@ def standalone_segment_iri(graph_iri: str, segment_id: float) -> URIRef:
     return URIRef(f"{graph_iri}{sep}segment-{_q(id_text(segment_id))}")
 
 
+#: Where the spec files shipped with knowexec live.
+SHIPPED_DIR = Path(__file__).with_name("shipped")
+SHIPPED_GRAPHS = f"{KB}graph/shipped/"
+FILE_GRAPHS = f"{KB}graph/file/"
+
+
+def source_graph_iri(path: str | Path) -> URIRef:
+    """The named graph of a loaded spec file: ``graph/shipped/<relative path>`` for a file
+    under ``knowledge/shipped/``, else ``graph/file/<hash of the absolute path>/<file name>``."""
+    resolved = Path(path).resolve()
+    shipped = SHIPPED_DIR.resolve()
+    if resolved.is_relative_to(shipped):
+        return URIRef(SHIPPED_GRAPHS + "/".join(_q(part) for part in resolved.relative_to(shipped).parts))
+    digest = hashlib.sha256(str(resolved).encode("utf-8", "surrogateescape")).hexdigest()[:16]
+    return URIRef(f"{FILE_GRAPHS}{digest}/{_q(resolved.name)}")
+
+
 def file_graph_iri(path: str | Path) -> URIRef:
-    """The named graph of a loaded spec file: the file's absolute URI."""
+    """The file's absolute URI: how stores written before ``source_graph_iri`` named its graph."""
     return URIRef(Path(path).resolve().as_uri())
 
 
 def path_of_file_graph(graph_iri: str) -> Path | None:
-    """Inverse of ``file_graph_iri`` (None if the IRI is not a file URI)."""
+    """The file a graph was loaded from, where its IRI says it: a shipped file's graph, or
+    an old store's file URI (None for other graphs: their ``kx:sourceFile`` says it)."""
     s = str(graph_iri)
+    if s.startswith(SHIPPED_GRAPHS):
+        return SHIPPED_DIR.joinpath(*(unquote(part) for part in s[len(SHIPPED_GRAPHS):].split("/")))
     if not s.startswith("file://"):
         return None
     rest = unquote(s[len("file://"):])
@@ -130,7 +155,7 @@ def spec_iri(spec: Spec, graph_iri: str | None = None) -> URIRef:
         if graph_iri is None:
             if spec.source is None:
                 raise ValueError("a standalone segment needs a graph IRI or a source file")
-            graph_iri = file_graph_iri(spec.source)
+            graph_iri = source_graph_iri(spec.source)
         return standalone_segment_iri(graph_iri, spec.id)
     raise TypeError(f"not a spec: {type(spec).__name__}")
 

@@ -270,6 +270,25 @@ def inject_values(sparql: str, bindings: Mapping[str, Term]) -> str:
 
 
 _PROLOGUE_RE = re.compile(r"\s*(?:PREFIX|BASE)\b", re.IGNORECASE)
+_BLANK = re.compile(r"(?:\s+|#[^\n]*)*")
+_DECLARATION = re.compile(r"(?:PREFIX\s+[A-Za-z0-9_.\-]*:\s*|BASE\s*)<[^<>]*>", re.IGNORECASE)
+_KEYWORD = re.compile(r"[A-Za-z]+")
+_UPDATE_FORMS = frozenset({"INSERT", "DELETE", "LOAD", "CLEAR", "CREATE", "DROP", "COPY", "MOVE", "ADD", "WITH"})
+
+
+def sparql_form(sparql: str) -> str:
+    """The first keyword after the prologue and comments, upper case (``SELECT``,
+    ``INSERT``, ...; empty if there is none)."""
+    i = _BLANK.match(sparql).end()
+    while (m := _DECLARATION.match(sparql, i)) is not None:
+        i = _BLANK.match(sparql, m.end()).end()
+    m = _KEYWORD.match(sparql, i)
+    return m.group(0).upper() if m else ""
+
+
+def is_update(sparql: str) -> bool:
+    """Is this a SPARQL update (INSERT, DELETE, DROP, ...) rather than a query?"""
+    return sparql_form(sparql) in _UPDATE_FORMS
 
 
 def _has_prologue(sparql: str) -> bool:
