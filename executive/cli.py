@@ -45,7 +45,27 @@ def _parser() -> argparse.ArgumentParser:
                        description="Validate every file first; if one is bad nothing is loaded. Reloading a "
                                    "file replaces what it loaded before.")
     c.add_argument("paths", nargs="*", type=Path, metavar="PATH", help="YAML task, segment or object spec files")
-    c.add_argument("--shipped", action="store_true", help="(re)load the specs shipped with knowexec")
+    c.add_argument("--shipped", action="store_true",
+                   help="(re)load the specs shipped with knowexec, also those you removed or edited")
+    c.add_argument("--allow-outside", action="store_true",
+                   help="let spec files reference segment and model files outside their folder")
+
+    c = kbs.add_parser("remove", parents=[common],
+                       help="take tasks, objects or segments out of the knowledge base",
+                       description="Remove specs by name and list what goes (kind, name, triples, graph, "
+                                   "source). NAME is a task or an object (task:NAME / object:NAME when both "
+                                   "exist), or a segment loaded on its own as FILE#ID (segment:ID). Only the "
+                                   "spec's own triples go; a graph left with no spec is dropped. A removed "
+                                   "shipped spec stays out until `knowexec kb load --shipped`.")
+    c.add_argument("names", nargs="*", metavar="NAME", help="what to remove")
+    c.add_argument("--source", action="append", default=[], metavar="FILE",
+                   help="also remove everything FILE loaded (or the graph with this IRI); repeatable")
+    c.add_argument("--dry-run", action="store_true", help="list what would be removed and change nothing")
+
+    c = kbs.add_parser("record", parents=[common], help="record a run folder as an episode",
+                       description="Record the run in RUN_FOLDER (its summary.json) as an episode: for a run "
+                                   "whose episode could not be recorded when it ended.")
+    c.add_argument("folder", type=Path, metavar="RUN_FOLDER")
 
     c = kbs.add_parser("validate", parents=[common], help="check YAML spec files without loading them")
     c.add_argument("paths", nargs="+", type=Path, metavar="PATH")
@@ -57,12 +77,15 @@ def _parser() -> argparse.ArgumentParser:
     c = kbs.add_parser("show", parents=[common], help="show a task: its plan and its spec as YAML")
     c.add_argument("task", metavar="TASK")
 
-    c = kbs.add_parser("query", parents=[common], help="run a SPARQL query",
-                       description="Run a SPARQL SELECT/ASK/CONSTRUCT query. SPARQL may be given inline, "
-                                   "as @FILE, or as - to read it from standard input. Prefixes kx:, soma:, "
-                                   "dul:, rdf:, rdfs:, xsd: are predeclared.")
+    c = kbs.add_parser("query", parents=[common], help="run a SPARQL query, or (--update) a SPARQL update",
+                       description="Run a SPARQL SELECT/ASK/CONSTRUCT/DESCRIBE query, or with --update a SPARQL "
+                                   "update (INSERT/DELETE ...) that is undone unless every task and object "
+                                   "still reads back. SPARQL may be given inline, as @FILE, or as - to read it "
+                                   "from standard input. Prefixes kx:, soma:, dul:, rdf:, rdfs:, xsd: are "
+                                   "predeclared.")
     c.add_argument("sparql", metavar="SPARQL")
     c.add_argument("--format", choices=["table", "json", "csv"], default="table")
+    c.add_argument("--update", action="store_true", help="run a SPARQL update (edits the specs; checked)")
 
     c = kbs.add_parser("export", parents=[common], help="export the whole knowledge base",
                        description="Export every graph: turtle merges the triples of all graphs; trig and "
@@ -143,12 +166,40 @@ def _vocabulary(args: argparse.Namespace):
     return args.vocabulary
 
 
-def _open_kb(args: argparse.Namespace):
+#: How long a command waits for another process to release the embedded store (s). One that
+#: writes waits the longer; one that reads then reads the store as it is.
+LOCK_WAIT_WRITE = 30.0
+LOCK_WAIT_READ = 10.0
+_KB_WRITES = ("load", "remove", "record")
+
+
+def _open_kb(args: argparse.Namespace, *, lock_wait: float = LOCK_WAIT_READ, if_locked: str = "read",
+             sync_shipped: bool = True):
+    """The knowledge base of ``--kb``, which runs the preflight on every load and update;
+    with ``sync_shipped`` the shipped specs brought up to date first (one line on stderr if
+    that changed any)."""
+    from knowexec.executive.preflight import preflight_for
     from knowexec.knowledge.store import KnowledgeBase
 
-    kb = KnowledgeBase.open(getattr(args, "kb", None), _vocabulary(args))
-    kb.ensure_shipped()
+    vocabulary = _vocabulary(args)
+    kb = KnowledgeBase.open(getattr(args, "kb", None), vocabulary, preflight_for(vocabulary),
+                            lock_wait=lock_wait, if_locked=if_locked)
+    if sync_shipped:
+        try:
+            message = kb.ensure_shipped().message()
+        except BaseException:
+            kb.close()
+            raise
+        if message:
+            print(message, file=sys.stderr)
     return kb
+
+
+def _kb_flag(args: argparse.Namespace) -> str:
+    """``--kb LOCATION `` as the user gave it (empty without --kb), for commands we suggest."""
+    import shlex
+
+    return f"--kb {shlex.quote(str(args.kb))} " if getattr(args, "kb", None) is not None else ""
 
 
 def _dispatch(args: argparse.Namespace) -> int:
@@ -164,7 +215,8 @@ def _dispatch(args: argparse.Namespace) -> int:
             specs = load_spec_file(path, vocabulary)
             print(f"{path}: ok ({', '.join(_describe(s) for s in specs)})")
         return EXIT_OK
-    kb = _open_kb(args)
+    writes = args.kb_command in _KB_WRITES or getattr(args, "update", False)
+    kb = _open_kb(args, lock_wait=LOCK_WAIT_WRITE if writes else LOCK_WAIT_READ)
     try:
         return _KB_COMMANDS[args.kb_command](kb, args)
     finally:
@@ -189,10 +241,67 @@ def _kb_load(kb, args) -> int:
         return EXIT_USAGE
     reports = list(kb.load_shipped()) if args.shipped else []
     if args.paths:
-        reports += kb.load(args.paths)
+        reports += kb.load(args.paths, allow_outside=args.allow_outside)
     for rep in reports:
         print(rep)
     return EXIT_OK
+
+
+def _kb_remove(kb, args) -> int:
+    if not args.names and not args.source:
+        print("knowexec: error: kb remove needs NAME... or --source FILE", file=sys.stderr)
+        return EXIT_USAGE
+    removals = kb.remove(args.names, sources=args.source, dry_run=args.dry_run)
+    rows = [{"kind": r.kind, "name": r.name, "triples": r.triples,
+             "graph": f"{r.graph}" + (" (dropped)" if r.graph_dropped else ""), "source": r.source}
+            for r in removals]
+    print(f"{'would remove' if args.dry_run else 'removed'} {len(rows)} spec(s):")
+    print(_table(rows))
+    if args.dry_run:
+        print("(dry run: nothing was changed)")
+    return EXIT_OK
+
+
+def _kb_record(kb, args) -> int:
+    from datetime import timedelta
+
+    folder = args.folder.expanduser().resolve()
+    summary = _run_summary(folder)
+    existing = kb.episode_of_run(folder)
+    if existing is not None:
+        raise KnowledgeError(f"the run {folder} is already recorded as the episode {existing}",
+                             hint="`knowexec kb list episodes` lists the recorded runs")
+    ended = _run_folder_time(folder)
+    started = ended - timedelta(seconds=float(summary.get("wall_time_s") or 0.0))
+    episode = kb.record_episode(task=summary["task"], outcome=summary["status"], started=started, ended=ended,
+                                run_dir=folder, summary=summary)
+    print(f"recorded {folder} as the episode {episode}")
+    return EXIT_OK
+
+
+def _run_summary(folder: Path) -> dict:
+    import json
+
+    path = folder / "summary.json"
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise KnowledgeError(f"{folder} is not a run folder: cannot read {path.name} ({exc})",
+                             hint="give a folder that `knowexec run` wrote (runs/TASK-TIME/)") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("task"), str) \
+            or not isinstance(summary.get("status"), str):
+        raise KnowledgeError(f"{path} names no task and status",
+                             hint="give a folder that `knowexec run` wrote (runs/TASK-TIME/)")
+    return summary
+
+
+def _run_folder_time(folder: Path) -> datetime:
+    """When the run folder was written: the time in its name (TASK-YYYYmmddTHHMMSSffffffZ),
+    else its summary's modification time."""
+    try:
+        return datetime.strptime(folder.name.rsplit("-", 1)[-1], "%Y%m%dT%H%M%S%fZ").replace(tzinfo=timezone.utc)
+    except ValueError:
+        return datetime.fromtimestamp((folder / "summary.json").stat().st_mtime, tz=timezone.utc)
 
 
 def _kb_list(kb, args) -> int:
@@ -216,32 +325,64 @@ def _kb_show(kb, args) -> int:
 
 
 def _kb_query(kb, args) -> int:
-    text = args.sparql
-    if text == "-":
-        text = sys.stdin.read()
-    elif text.startswith("@"):
-        path = Path(text[1:])
-        if not path.is_file():
-            raise KnowledgeError(f"query file {path} does not exist")
-        text = path.read_text()
+    from knowexec.knowledge.sparql import is_update
+
+    text = _sparql_text(args.sparql)
+    if args.update:
+        try:
+            print(kb.update(text))
+        except SpecError as exc:
+            print(f"knowexec: error: the update was undone (the knowledge base is as it was): {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        return EXIT_OK
+    if is_update(text):
+        raise KnowledgeError("this is a SPARQL update, and `kb query` runs queries only",
+                             hint="run it with `knowexec kb query --update ...` (undone unless every spec"
+                                  " still reads back)")
     result = kb.query(text)
     print({"table": result.to_table, "json": result.to_json, "csv": result.to_csv}[args.format]())
     return EXIT_OK
 
 
+def _sparql_text(arg: str) -> str:
+    """The SPARQL of ``kb query``: inline, ``@FILE`` or ``-`` (standard input)."""
+    if arg == "-":
+        return sys.stdin.read()
+    if not arg.startswith("@"):
+        return arg
+    path = Path(arg[1:])
+    if not path.is_file():
+        raise KnowledgeError(f"query file {path} does not exist")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise KnowledgeError(f"cannot read the query file {path}: {exc}") from None
+
+
 def _kb_export(kb, args) -> int:
+    out = args.output
+    if out is None:
+        sys.stdout.write(kb.export(args.format))
+        return EXIT_OK
+    if out.is_dir():
+        raise KnowledgeError(f"cannot write the export to {out}: it is a folder", hint="give a file name with -o")
+    if not out.parent.is_dir():
+        raise KnowledgeError(f"cannot write the export to {out}: the folder {out.parent} does not exist",
+                             hint=f"create it first (mkdir -p {out.parent}) or choose another -o")
     text = kb.export(args.format)
-    if args.output:
-        partial = args.output.with_name(args.output.name + ".partial")
-        partial.write_text(text)
-        partial.replace(args.output)
-        print(f"wrote {args.output}", file=sys.stderr)
-    else:
-        sys.stdout.write(text)
+    partial = out.with_name(out.name + ".partial")
+    try:
+        partial.write_text(text, encoding="utf-8")
+        partial.replace(out)
+    except OSError as exc:
+        partial.unlink(missing_ok=True)
+        raise KnowledgeError(f"cannot write the export to {out}: {exc.strerror or exc}") from None
+    print(f"wrote {out}", file=sys.stderr)
     return EXIT_OK
 
 
-_KB_COMMANDS = {"load": _kb_load, "list": _kb_list, "show": _kb_show, "query": _kb_query, "export": _kb_export}
+_KB_COMMANDS = {"load": _kb_load, "remove": _kb_remove, "record": _kb_record, "list": _kb_list,
+                "show": _kb_show, "query": _kb_query, "export": _kb_export}
 
 
 def _table(rows: list[dict]) -> str:
@@ -254,33 +395,46 @@ def _table(rows: list[dict]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
+    """Read the task and its objects (the store is closed again at once), run it, write the
+    run folder, then record the episode in a short transaction: other runs on the same
+    embedded store go on meanwhile."""
     from knowexec.executive.progress import Progress
     from knowexec.executive.errors import SetupError
     from knowexec.executive.runner import SUCCEEDED, RunOptions, run_task, write_run_folder
 
-    kb = _open_kb(args)
-    try:
+    with _open_kb(args) as kb:
         task = kb.task(args.task)
         objects = {name: kb.object(name) for name in dict.fromkeys([*task.name, *(s.object for s in task.segments)])}
-        options = RunOptions(seed=args.seed, progress=Progress(enabled=not args.quiet))
-        started = datetime.now(timezone.utc)
-        try:
-            result = run_task(task, objects, options, vocabulary=_vocabulary(args))
-        except SetupError as exc:
-            print(f"knowexec: error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        folder = write_run_folder(result, args.runs, plots=not args.no_plots)
-        ended = datetime.now(timezone.utc)
-        episode = kb.record_episode(task=task.task, outcome=result.status, started=started, ended=ended,
-                                    run_dir=folder.resolve(), summary=result.summary())
-        print(f"{task.task}: {result.status} — {result.reason}")
-        print(f"  simulated {result.sim_time:.2f} s in {result.wall_time:.2f} s "
-              f"({result.real_time_factor:.0f}x real time), {result.ticks} ticks")
-        print(f"  run folder: {folder}")
-        print(f"  episode: {episode}")
-        return EXIT_OK if result.status == SUCCEEDED else EXIT_TASK_FAILED
-    finally:
-        kb.close()
+    options = RunOptions(seed=args.seed, progress=Progress(enabled=not args.quiet))
+    started = datetime.now(timezone.utc)
+    try:
+        result = run_task(task, objects, options, vocabulary=_vocabulary(args))
+    except SetupError as exc:
+        print(f"knowexec: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    folder = write_run_folder(result, args.runs, plots=not args.no_plots)
+    ended = datetime.now(timezone.utc)
+    episode = _record_episode(args, task.task, result, started, ended, folder)
+    print(f"{task.task}: {result.status} — {result.reason}")
+    print(f"  simulated {result.sim_time:.2f} s in {result.wall_time:.2f} s "
+          f"({result.real_time_factor:.0f}x real time), {result.ticks} ticks")
+    print(f"  run folder: {folder}")
+    print(f"  episode: {episode or 'not recorded'}")
+    return EXIT_OK if result.status == SUCCEEDED else EXIT_TASK_FAILED
+
+
+def _record_episode(args: argparse.Namespace, task: str, result, started: datetime, ended: datetime,
+                    folder: Path) -> str | None:
+    """Record the run's episode, waiting up to LOCK_WAIT_WRITE for the store; None (and a
+    line saying how to record it later) if that does not work out."""
+    try:
+        with _open_kb(args, lock_wait=LOCK_WAIT_WRITE, if_locked="error", sync_shipped=False) as kb:
+            return str(kb.record_episode(task=task, outcome=result.status, started=started, ended=ended,
+                                         run_dir=folder.resolve(), summary=result.summary()))
+    except KnowledgeError as exc:
+        print(f"knowexec: the episode was not recorded ({exc.message}); the run folder is complete:"
+              f" record it later with `knowexec kb record {_kb_flag(args)}{folder}`", file=sys.stderr)
+        return None
 
 
 def _demo_record(args: argparse.Namespace) -> int:
@@ -288,12 +442,9 @@ def _demo_record(args: argparse.Namespace) -> int:
     from knowexec.executive.errors import SetupError
 
     out = args.out or Path("demos") / args.task
-    kb = _open_kb(args)
-    try:
+    with _open_kb(args) as kb:            # read the dough, then leave the store to others
         object_name = DEMONSTRABLE[args.task][1] if args.task in DEMONSTRABLE else None
         dough = kb.object(object_name) if object_name and object_name in {o["object"] for o in kb.objects()} else None
-    finally:
-        kb.close()
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     from dataclasses import replace
 

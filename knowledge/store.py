@@ -2,10 +2,17 @@
 memory) behind one small graph-level interface, and the ``KnowledgeBase`` facade.
 
 The API speaks rdflib terms (URIRef, Literal, BNode); pyoxigraph and SPARQL-JSON terms are
-converted at the boundary. Specs live in named graphs, one per loaded source file (the
-file's URI); reloading a file replaces its graph atomically. Queries with parameters bind
-them as data (pyoxigraph ``substitutions=``, rdflib ``initBindings``, or a ``VALUES`` block
-built from ``term.n3()`` for remote endpoints) - never by pasting strings into SPARQL.
+converted at the boundary. Specs live in named graphs, one per loaded source file
+(``rdf.source_graph_iri``: portable names, no machine path); reloading a file replaces its
+graph atomically. Queries with parameters bind them as data (pyoxigraph ``substitutions=``,
+rdflib ``initBindings``, or a ``VALUES`` block built from ``term.n3()`` for remote
+endpoints) - never by pasting strings into SPARQL.
+
+Lifecycle: ``remove`` takes specs out by name (or whatever a file loaded), ``update`` runs a
+SPARQL update and undoes it unless every spec still reads back, and ``ensure_shipped``
+reloads the shipped spec files whose content changed - never a spec the user defines, edited
+or removed. What the store remembers for that (the shipped files' hash, the removed specs)
+is in the graph ``LIFECYCLE_GRAPH``.
 
 Prefixes: a query that does not start with ``PREFIX``/``BASE`` may use the standard
 prefixes kx, SOMA (or soma), dul, rdf, rdfs, owl, xsd without declaring them.
@@ -22,34 +29,113 @@ import json
 import os
 import re
 import urllib.parse
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from difflib import get_close_matches
-from pathlib import Path
-from typing import Any, Iterable, Mapping
+from itertools import groupby
+from pathlib import Path, PurePosixPath
+from typing import Any, Callable, Iterable, Mapping
 
 import pyoxigraph as ox
 from rdflib import RDF, XSD, Graph, Literal, URIRef
 
 from . import queries as Q
 from .backends import (  # noqa: F401 - re-exported: the store's public API
-    SERVE_HINT, Backend, OxigraphBackend, RdflibMemoryBackend, SparqlEndpointBackend,
+    DEFAULT_GRAPH, NO_WAIT, SERVE_HINT, Backend, GraphName, OxigraphBackend, RdflibMemoryBackend,
+    SparqlEndpointBackend,
 )
 from .errors import KnowledgeError, SpecError
 from .loader import LoadedFile, load_file
-from .rdf import (
-    KB, KX, ONTOLOGY_FILE, ONTOLOGY_GRAPH, SOMA, file_graph_iri, object_from_rdf, object_iri,
-    path_of_file_graph, specs_to_graph, task_from_rdf, task_iri,
+from .rdf import (  # noqa: F401 - SHIPPED_DIR re-exported
+    KB, KX, ONTOLOGY_FILE, ONTOLOGY_GRAPH, SHIPPED_DIR, SHIPPED_GRAPHS, SOMA, file_graph_iri, name_of,
+    object_from_rdf, object_iri, path_of_file_graph, segment_from_rdf, source_graph_iri, spec_iri,
+    specs_to_graph, task_from_rdf, task_iri,
 )
-from .spec import ObjectSpec, SegmentSpec, TaskSpec
+from .spec import ObjectSpec, SegmentSpec, Spec, TaskSpec
 from .vocabulary import ConditionVocabulary, fingerprint, ontology_triples
-from .sparql import QueryResult, Term, as_term, inject_values, values_clause  # noqa: F401 - re-exported
+from .sparql import (  # noqa: F401 - re-exported
+    QueryResult, Term, _from_ox, as_term, inject_values, is_update, values_clause,
+)
 
-SHIPPED_DIR = Path(__file__).with_name("shipped")
 _EXPORT_PREFIXES = dict(Q.PREFIXES)
 
+#: What the store remembers of its lifecycle: the hash of the shipped files it last took
+#: (``SHIPPED_ROOT kx:contentHash``) and the specs the user removed (``<spec> kx:removedAt``).
+LIFECYCLE_GRAPH = URIRef(f"{KB}graph/lifecycle")
+SHIPPED_ROOT = URIRef(SHIPPED_GRAPHS)
+_RESERVED_GRAPHS = (ONTOLOGY_GRAPH, LIFECYCLE_GRAPH)
 
-# ----------------------------------------------------------------------------- the facade
+#: ``preflight(specs, lookup_object) -> errors``: checks a batch of specs before anything is
+#: written; ``lookup_object(name)`` finds an object among the batch, then in the store.
+ObjectLookup = Callable[[str], "ObjectSpec | None"]
+Preflight = Callable[[list[Spec], ObjectLookup], list[SpecError]]
+
+#: How ``load`` treats a spec another file already defines: ``error``; ``skip`` it (leave it
+#: to that file); ``keep`` - as skip, and a graph whose file is gone counts as the user's too
+#: (only a shipped file's graph that is no longer shipped is replaced): the automatic refresh.
+CONFLICT_MODES = ("error", "skip", "keep")
+
+
+# ----------------------------------------------------------------------------- locations
+
+URL_SCHEMES = ("http", "https")
+_SCHEME = re.compile(r"([A-Za-z][A-Za-z0-9+.\-]+):(//)?")
+_LOCATION_HINT = ("--kb / KNOWEXEC_KB take a folder (the embedded store), :memory:, or a SPARQL 1.1"
+                  " endpoint's URL such as http://127.0.0.1:7878")
+
+
+def endpoint_url(location: str) -> str | None:
+    """The SPARQL endpoint URL ``location`` names (scheme in lower case), or None if it is a
+    path. A URL of another scheme or a malformed one is a KnowledgeError."""
+    m = _SCHEME.match(location)
+    if m is None or (m.group(2) is None and m.group(1).lower() not in URL_SCHEMES):
+        return None                          # a path (names with a colon, C:\..., ...)
+    scheme = m.group(1).lower()
+    if scheme not in URL_SCHEMES:
+        raise KnowledgeError(
+            f"the knowledge base location {location!r} is a URL of the scheme {scheme!r}; knowexec reaches SPARQL"
+            f" endpoints over {' or '.join(s + '://' for s in URL_SCHEMES)} only", hint=_LOCATION_HINT)
+    return _checked_url(location, scheme)
+
+
+def _checked_url(location: str, scheme: str) -> str:
+    def bad(why: str) -> KnowledgeError:
+        return KnowledgeError(f"the knowledge base location {location!r} is not a valid URL: {why}",
+                              hint=_LOCATION_HINT)
+    if any(c.isspace() or not c.isprintable() for c in location):
+        raise bad("it holds spaces or control characters")
+    try:
+        parts = urllib.parse.urlsplit(location)
+        parts.port                            # noqa: B018 - raises for a port that is no number
+    except ValueError as exc:
+        raise bad(str(exc)) from None
+    if not parts.hostname:
+        raise bad("it names no host (e.g. http://127.0.0.1:7878)")
+    return urllib.parse.urlunsplit((scheme, parts.netloc, parts.path, parts.query, parts.fragment))
+
+
+def default_location() -> str | Path:
+    """``KNOWEXEC_KB`` if set, else the user data folder ``<user_data_dir>/knowexec/kb``."""
+    env = os.environ.get("KNOWEXEC_KB")
+    if env:
+        return env
+    import platformdirs
+    return Path(platformdirs.user_data_dir("knowexec")) / "kb"
+
+
+def _open_backend(text: str, lock_wait: float, if_locked: str) -> tuple[Backend, str]:
+    if text == ":memory:":
+        return OxigraphBackend(None), text
+    if not text.strip():
+        raise KnowledgeError("the knowledge base location is empty", hint=_LOCATION_HINT)
+    url = endpoint_url(text)
+    if url is not None:
+        return SparqlEndpointBackend(url), url
+    path = Path(text).expanduser()
+    return OxigraphBackend(path, lock_wait=lock_wait, if_locked=if_locked), str(path)
+
+
+# ----------------------------------------------------------------------------- reports
 
 @dataclass(frozen=True)
 class LoadReport:
@@ -63,9 +149,10 @@ class LoadReport:
     files: tuple[Path, ...]          # every spec file read (the file, then referenced segment files)
     model_files: tuple[Path, ...]
     triples: int
-    replaced: bool                   # the graph existed before
+    replaced: bool                   # the file's graph existed before (under this or an older name)
     stale_dropped: tuple[URIRef, ...] = ()   # graphs of moved/deleted files that defined the same names
     written: bool = True             # False for validate()
+    kept: tuple[str, ...] = ()       # specs of the file left to the other file that defines them
 
     def __str__(self) -> str:
         parts = []
@@ -75,20 +162,72 @@ class LoadReport:
             parts.append("segment " + ", ".join(str(s) for s in self.segments))
         if self.objects:
             parts.append("object " + ", ".join(self.objects))
+        kept = f"left to the files that define them: {', '.join(self.kept)}" if self.kept else ""
+        if self.written and not parts:
+            return f"skipped {self.path}: {kept or 'nothing to load'}"
         verb = ("reloaded" if self.replaced else "loaded") if self.written else "valid"
         extra = f", {len(self.files) - 1} segment file(s)" if len(self.files) > 1 else ""
+        kept = f"; {kept}" if kept else ""
         return (f"{verb} {self.path}: {'; '.join(parts) or 'nothing'} ({self.triples} triples,"
-                f" {len(self.model_files)} model file(s){extra})")
+                f" {len(self.model_files)} model file(s){extra}){kept}")
 
 
-def default_location() -> str | Path:
-    """``KNOWEXEC_KB`` if set, else the user data folder ``<user_data_dir>/knowexec/kb``."""
-    env = os.environ.get("KNOWEXEC_KB")
-    if env:
-        return env
-    import platformdirs
-    return Path(platformdirs.user_data_dir("knowexec")) / "kb"
+@dataclass(frozen=True)
+class ShippedSync:
+    """What ``ensure_shipped`` did. Paths are relative to ``knowledge/shipped/``."""
 
+    first: bool = False                      # the store held no shipped spec: it got them all
+    refreshed: tuple[str, ...] = ()          # files reloaded because they changed or are new
+    kept: tuple[str, ...] = ()               # changed files whose specs the user edited or defines
+    dropped: tuple[str, ...] = ()            # graphs of files that are no longer shipped
+    reports: tuple[LoadReport, ...] = ()
+
+    def message(self) -> str | None:
+        """One line for the user, or None when there is nothing to say."""
+        if self.first:
+            return None
+        parts = []
+        if self.refreshed:
+            parts.append(f"refreshed {len(self.refreshed)} shipped spec file(s) that changed: "
+                         + ", ".join(self.refreshed))
+        if self.dropped:
+            parts.append(f"dropped {len(self.dropped)} that are no longer shipped: " + ", ".join(self.dropped))
+        if self.kept:
+            parts.append(f"kept your version of {len(self.kept)} changed shipped file(s): " + ", ".join(self.kept)
+                         + " (`knowexec kb load --shipped` takes the shipped ones)")
+        return "knowexec: " + "; ".join(parts) if parts else None
+
+
+@dataclass(frozen=True)
+class Removal:
+    """One spec ``remove`` takes out (or would, on a dry run)."""
+
+    kind: str                        # task | object | segment | graph (a graph holding no spec)
+    name: str                        # a segment's is FILE#ID
+    triples: int
+    graph: URIRef
+    source: str | None
+    graph_dropped: bool              # nothing else was left in its graph, so it went whole
+
+
+@dataclass(frozen=True)
+class UpdateReport:
+    """What a checked SPARQL update changed."""
+
+    graphs: tuple[GraphName, ...]
+    added: int
+    removed: int
+    checked: int                     # specs read back afterwards
+
+    def __str__(self) -> str:
+        if not self.graphs:
+            return "the update changed nothing"
+        names = ", ".join("the default graph" if g is None else f"<{g}>" for g in self.graphs)
+        return (f"updated {len(self.graphs)} graph(s) ({self.added} triple(s) added, {self.removed} removed):"
+                f" {names}; all {self.checked} spec(s) read back")
+
+
+# ----------------------------------------------------------------------------- small helpers
 
 _OUTCOME_STATES = {
     "succeeded": "ExecutionState_Succeeded", "success": "ExecutionState_Succeeded",
@@ -120,6 +259,10 @@ def _dt_literal(t: datetime | float) -> Literal:
     return Literal(t.isoformat(), datatype=XSD.dateTime)
 
 
+def _now() -> Literal:
+    return _dt_literal(datetime.now(timezone.utc))
+
+
 def _py(t: Term | None) -> Any:
     """A result term as a plain Python value (numbers, text, IRIs as text)."""
     if t is None:
@@ -136,6 +279,10 @@ def _py(t: Term | None) -> Any:
             return v if isinstance(v, datetime) else str(t)
         return str(t)
     return str(t)
+
+
+def _text(t: Term | None) -> str | None:
+    return None if t is None else str(t)
 
 
 def _yaml_files(paths: Iterable[str | Path]) -> list[tuple[Path, bool]]:
@@ -162,33 +309,297 @@ def ontology_graph(vocabulary: ConditionVocabulary) -> Graph:
     return g
 
 
+def content_hash(ld: LoadedFile) -> str:
+    """sha256 of every file a load read (the spec file, its segment files, its model files)."""
+    h = hashlib.sha256()
+    for f in ld.files + ld.model_files:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            pass
+    return h.hexdigest()
+
+
+def shipped_tree_hash(root: Path | None = None) -> str:
+    """One sha256 over every file below the shipped root (names and contents): if it is the
+    one the store took last, no shipped file changed."""
+    root = SHIPPED_DIR if root is None else root
+    h = hashlib.sha256()
+    files = sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+    for f in files:
+        h.update(f.relative_to(root).as_posix().encode("utf-8") + b"\0")
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def _shipped_relative(graph: URIRef, source: str | None) -> PurePosixPath | None:
+    """The path below ``knowledge/shipped/`` of a graph loaded from a shipped file - of this
+    installation, or of another clone (an old store's file URI) - else None."""
+    if str(graph).startswith(SHIPPED_GRAPHS):
+        return PurePosixPath(urllib.parse.unquote(str(graph)[len(SHIPPED_GRAPHS):]))
+    parts = Path(source).parts if source else ()
+    for i in range(len(parts) - 2, 0, -1):
+        if parts[i - 1:i + 1] == ("knowledge", "shipped"):
+            return PurePosixPath(*parts[i + 1:])
+    return None
+
+
+def _rel(path: Path) -> str:
+    return path.relative_to(SHIPPED_DIR.resolve()).as_posix()
+
+
+def _is_shipped(path: Path) -> bool:
+    return path.is_relative_to(SHIPPED_DIR.resolve())
+
+
+def _spec_label(spec: Spec) -> str:
+    if isinstance(spec, TaskSpec):
+        return f"task {spec.task!r}"
+    if isinstance(spec, ObjectSpec):
+        return f"object {spec.object!r}"
+    return f"segment {spec.id:g}"
+
+
+def _below(subject: Term, iri: URIRef) -> bool:
+    s = str(subject)
+    return s == str(iri) or s.startswith(f"{iri}/")
+
+
+def _graph_sets(nquads: str) -> dict[GraphName, set[ox.Triple]]:
+    """The store's triples per graph (DEFAULT_GRAPH for the default graph)."""
+    out: dict[GraphName, set[ox.Triple]] = {}
+    for q in ox.parse(nquads.encode("utf-8"), format=ox.RdfFormat.N_QUADS):
+        key = URIRef(q.graph_name.value) if isinstance(q.graph_name, ox.NamedNode) else DEFAULT_GRAPH
+        out.setdefault(key, set()).add(q.triple)
+    return out
+
+
+def _rdflib_graph(triples: Iterable[ox.Triple]) -> Graph:
+    g = Graph()
+    for t in triples:
+        g.add((_from_ox(t.subject), _from_ox(t.predicate), _from_ox(t.object)))
+    return g
+
+
+@dataclass(frozen=True)
+class _Document:
+    """A loaded spec file's graph, as the store describes it."""
+
+    source: str | None
+    hash: str | None
+    edited: bool
+
+
+@dataclass(frozen=True)
+class _Entry:
+    """A top-level spec in the store: a task, an object or a segment loaded on its own."""
+
+    iri: URIRef
+    kind: str
+    name: str
+    graph: URIRef
+    source: str | None
+    segment_id: float | None = None
+
+
+@dataclass
+class _Write:
+    """One file's graph, ready to write (``ld.specs`` empty: nothing of it is written)."""
+
+    ld: LoadedFile
+    graph: URIRef
+    triples: Graph
+    drop: tuple[URIRef, ...]         # the graphs it replaces: its own (older names), stale ones
+    stale: tuple[URIRef, ...]
+    replaced: bool
+    kept: tuple[str, ...]            # specs left to the file that defines them
+    withheld: tuple[str, ...]        # specs the user removed (an automatic refresh skips them)
+
+
+@dataclass
+class _StoreState:
+    """What a load plans against: who defines each task and object, the loaded files, the
+    lifecycle graph (removed specs)."""
+
+    owners: dict[URIRef, list[tuple[URIRef, str | None]]]
+    documents: dict[URIRef, _Document]
+    lifecycle: Graph
+
+    @property
+    def removed(self) -> set[URIRef]:
+        return {s for s in self.lifecycle.subjects(KX.removedAt, None) if isinstance(s, URIRef)}
+
+
+def _previous_graphs(path: Path, documents: Mapping[URIRef, _Document]) -> set[URIRef]:
+    """The graphs holding what ``path`` loaded before: its graph under today's name or an
+    old store's file URI, any graph whose source is it, and for a shipped file the graphs of
+    the same shipped file of another installation."""
+    names = {source_graph_iri(path), file_graph_iri(path)}
+    found = {g for g, d in documents.items() if g in names or d.source == str(path)}
+    if _is_shipped(path):
+        rel = PurePosixPath(_rel(path))
+        found |= {g for g, d in documents.items() if _shipped_relative(g, d.source) == rel}
+    return found
+
+
+def _no_longer_shipped(graph: URIRef, source: str | None) -> bool:
+    rel = _shipped_relative(graph, source)
+    return rel is not None and not (SHIPPED_DIR / rel).is_file()
+
+
+def _stale(graph: URIRef, source: str | None) -> bool:
+    """Was the graph loaded from a file that no longer exists?"""
+    file = Path(source) if source else path_of_file_graph(graph)
+    return file is not None and not file.exists()
+
+
+def _displaced(spec: Spec, path: Path, others: list[tuple[URIRef, str | None]], replacing: set[URIRef],
+               mode: str) -> list[URIRef] | None:
+    """The graphs (other than its file's) defining ``spec`` that loading it replaces, or None
+    if it is left to them; a KnowledgeError if ``mode`` makes that conflict an error.
+    ``replacing``: graphs the batch rewrites anyway."""
+    actions = ["replace" if g in replacing else _conflict_action(g, src, mode) for g, src in others]
+    if "error" in actions:
+        g, src = others[actions.index("error")]
+        raise KnowledgeError(
+            f"{_spec_label(spec)} in {path} is already defined by {src or g} in the knowledge base",
+            hint=f"rename it, or take the other one out first: `knowexec kb remove {_removal_name(spec)}`")
+    if "keep" in actions:
+        return None
+    return [g for (g, _), a in zip(others, actions) if a == "replace" and g not in replacing]
+
+
+def _conflict_action(graph: URIRef, source: str | None, mode: str) -> str:
+    """``replace`` the other graph's spec, ``keep`` it (skip ours) or ``error``."""
+    if mode == "keep":
+        return "replace" if _no_longer_shipped(graph, source) else "keep"
+    if _stale(graph, source):
+        return "replace"
+    return "keep" if mode == "skip" else "error"
+
+
+def _removal_name(spec: Spec) -> str:
+    """How ``kb remove`` names a task or an object."""
+    return spec.task if isinstance(spec, TaskSpec) else spec.object if isinstance(spec, ObjectSpec) \
+        else f"segment:{spec.id:g}"
+
+
+def _forget_removals(lifecycle: Graph, specs: Iterable[URIRef]) -> bool:
+    """Forget that the user removed ``specs`` (they are written again); True if any was."""
+    found = [s for s in specs if (s, KX.removedAt, None) in lifecycle]
+    for s in found:
+        lifecycle.remove((s, KX.removedAt, None))
+    return bool(found)
+
+
+def _set_shipped_hash(lifecycle: Graph, tree_hash: str) -> None:
+    lifecycle.set((SHIPPED_ROOT, KX.contentHash, Literal(tree_hash)))
+
+
+def _shipped_status(ld: LoadedFile, documents: Mapping[URIRef, _Document]) -> str:
+    """A shipped file against the store: ``new``, ``edited`` (by a SPARQL update: the user's
+    now), ``changed``, ``renamed`` (the same content under an old graph name) or ``same``."""
+    previous = _previous_graphs(ld.path, documents)
+    if not previous:
+        return "new"
+    if any(documents[g].edited for g in previous):
+        return "edited"
+    if any(documents[g].hash != content_hash(ld) for g in previous):
+        return "changed"
+    return "same" if previous == {source_graph_iri(ld.path)} else "renamed"
+
+
+def _undone(problem: str, hint: str | None) -> KnowledgeError:
+    return KnowledgeError(f"the update was undone (the knowledge base is as it was): {problem}",
+                          hint=hint or "change the update so that every spec stays complete")
+
+
+_NAME_KINDS = ("task", "object", "segment")
+
+
+def _resolve_name(text: str, catalog: list[_Entry]) -> list[_Entry]:
+    """The catalog entries ``text`` names (see ``KnowledgeBase.remove``); KnowledgeError if
+    none, or if it could mean specs of two kinds or segments of two files."""
+    kind, sep, rest = text.partition(":")
+    wanted, name = (kind, rest) if sep and kind in _NAME_KINDS and rest else (None, text)
+    found = [e for e in catalog if e.kind in ("task", "object") and wanted in (None, e.kind) and e.name == name]
+    if not found and wanted in (None, "segment"):
+        found = [e for e in catalog if e.kind == "segment" and _segment_matches(e, name)]
+    if not found:
+        raise _unknown_name(text, catalog)
+    kinds = sorted({e.kind for e in found})
+    if len(kinds) > 1:
+        raise KnowledgeError(f"{text!r} names both a {kinds[0]} and a {kinds[1]}",
+                             hint=f"write {kinds[0]}:{name} or {kinds[1]}:{name}")
+    if kinds == ["segment"] and len({e.graph for e in found}) > 1:
+        raise KnowledgeError(f"segment {name!r} is in more than one file: " + ", ".join(e.name for e in found),
+                             hint=f"name one of them as FILE#ID, e.g. {found[0].name}")
+    return found
+
+
+def _segment_matches(e: _Entry, text: str) -> bool:
+    """Does ``ID`` or ``FILE#ID`` (FILE: the file's name, its path, or the graph IRI) name ``e``?"""
+    file, sep, ident = text.rpartition("#")
+    try:
+        same_id = e.segment_id == float(ident)
+    except ValueError:
+        return False
+    if not same_id or not sep:
+        return same_id
+    if file == str(e.graph):
+        return True
+    return e.source is not None and (file == Path(e.source).name
+                                     or str(Path(file).expanduser().resolve()) == e.source)
+
+
+def _unknown_name(text: str, catalog: list[_Entry]) -> KnowledgeError:
+    known = sorted({e.name for e in catalog})
+    close = get_close_matches(text, known, n=1)
+    listed = ", ".join(known[:30]) + (", ..." if len(known) > 30 else "") if known else "nothing"
+    return KnowledgeError(
+        f"nothing named {text!r} in the knowledge base" + (f" - did you mean {close[0]!r}?" if close else "")
+        + f"; it holds: {listed}",
+        hint="`knowexec kb list` shows the tasks, objects and segments; nothing was removed")
+
+
 class KnowledgeBase:
     """The knowledge base: specs in, typed specs out, runs recorded as episodes.
 
-    ``vocabulary`` says which condition kinds specs may name (``executive.vocabulary``)."""
+    ``vocabulary`` says which condition kinds specs may name (``executive.vocabulary``);
+    ``preflight`` (optional) checks every batch of specs before it is written (``Preflight``)."""
 
-    def __init__(self, backend: Backend, vocabulary: ConditionVocabulary, location: str | None = None) -> None:
+    def __init__(self, backend: Backend, vocabulary: ConditionVocabulary, location: str | None = None,
+                 preflight: Preflight | None = None) -> None:
         self.backend = backend
         self.vocabulary = vocabulary
         self.location = location
-        self._ensure_ontology()
+        self.preflight = preflight
+        try:
+            self._ensure_ontology()
+        except BaseException:
+            backend.close()
+            raise
 
     # -- opening ---------------------------------------------------------------------------
 
     @classmethod
-    def open(cls, location: str | Path | None, vocabulary: ConditionVocabulary) -> "KnowledgeBase":
+    def open(cls, location: str | Path | None, vocabulary: ConditionVocabulary,
+             preflight: Preflight | None = None, *, lock_wait: float = NO_WAIT,
+             if_locked: str = "read") -> "KnowledgeBase":
         """None: ``KNOWEXEC_KB`` or the user data folder; ``":memory:"``: in-memory Oxigraph;
-        ``http(s)://...``: a remote SPARQL endpoint; anything else: a folder for a
-        persistent Oxigraph store (created if missing)."""
-        if location is None:
-            location = default_location()
-        text = str(location)
-        if text == ":memory:":
-            return cls(OxigraphBackend(None), vocabulary, text)
-        if text.startswith(("http://", "https://")):
-            return cls(SparqlEndpointBackend(text), vocabulary, text)
-        path = Path(text).expanduser()
-        return cls(OxigraphBackend(path), vocabulary, str(path))
+        ``http(s)://...`` (any case): a remote SPARQL endpoint; another URL scheme, or a
+        malformed URL, is a KnowledgeError; anything else is a folder for a persistent
+        Oxigraph store (created if missing). While another process holds that folder's lock,
+        wait up to ``lock_wait`` s, then read it as it is (``if_locked="read"``) or raise
+        (``"error"``)."""
+        text = str(default_location() if location is None else location)
+        backend, shown = _open_backend(text, lock_wait, if_locked)
+        return cls(backend, vocabulary, shown, preflight)
+
+    @property
+    def read_only(self) -> bool:
+        """True if another process held the store's lock when it was opened."""
+        return bool(getattr(self.backend, "read_only", False))
 
     def close(self) -> None:
         self.backend.close()
@@ -201,7 +612,7 @@ class KnowledgeBase:
 
     def _ensure_ontology(self) -> None:
         """Put the shipped ontology in its named graph if it is missing or changed."""
-        if getattr(self.backend, "read_only", False):
+        if self.read_only:
             return
         text = ONTOLOGY_FILE.read_bytes() + fingerprint(self.vocabulary).encode("utf-8")
         digest = Literal(hashlib.sha256(text).hexdigest())
@@ -211,146 +622,356 @@ class KnowledgeBase:
             g.add((ONTOLOGY_GRAPH, KX.contentHash, digest))
             self.backend.replace_graphs({ONTOLOGY_GRAPH: g})
 
+    # -- what the store holds ---------------------------------------------------------------
+
+    def _graph(self, graph: URIRef) -> Graph:
+        g = Graph()
+        for _, s, p, o in self.backend.query(Q.GRAPH_TRIPLES, {"g": graph}, union_default=False).rows:
+            g.add((s, p, o))
+        return g
+
+    def _lifecycle(self) -> Graph:
+        return self._graph(LIFECYCLE_GRAPH)
+
+    def _documents(self) -> dict[URIRef, _Document]:
+        out: dict[URIRef, _Document] = {}
+        for r in self.backend.query(Q.DOCUMENTS, union_default=False).dicts():
+            out[r["g"]] = _Document(_text(r["source"]), _text(r["hash"]), r["edited"] is not None)
+        return out
+
+    def _state(self) -> _StoreState:
+        owners: dict[URIRef, list[tuple[URIRef, str | None]]] = {}
+        for r in self.backend.query(Q.SPEC_GRAPH, union_default=False).dicts():
+            owners.setdefault(r["spec"], []).append((r["g"], _text(r["source"])))
+        return _StoreState(owners, self._documents(), self._lifecycle())
+
+    def _catalog(self) -> list[_Entry]:
+        """Every task, object and standalone segment, one entry per graph defining it."""
+        out: dict[tuple[URIRef, URIRef], _Entry] = {}
+        for r in self.backend.query(Q.CATALOG, union_default=False).dicts():
+            iri, graph, kind, source = r["spec"], r["g"], str(r["kind"]), _text(r["source"])
+            if kind == "segment":
+                try:
+                    sid = float(str(r["id"]))
+                except ValueError:
+                    sid = float("nan")
+                name = f"{Path(source).name if source else graph}#{sid:g}"
+            else:
+                sid, name = None, str(r["name"]) if r["name"] is not None else name_of(iri)
+            out.setdefault((iri, graph), _Entry(iri, kind, name, graph, source, sid))
+        return list(out.values())
+
     # -- loading ---------------------------------------------------------------------------
 
-    def _prepare(self, paths: Iterable[str | Path], on_conflict: str = "error"
-                 ) -> list[tuple[LoadedFile, URIRef, Graph, tuple[URIRef, ...]]]:
-        """Validate every file; build its graph; check names against the batch and the store."""
-        entries = _yaml_files(paths)
+    def _parse(self, paths: Iterable[str | Path], allow_outside: bool = False) -> list[LoadedFile]:
+        """Every file parsed and checked (all of their errors in one SpecError); folders give
+        their YAML files, less those a task of the batch reads as its segment files.
+        ``allow_outside``: files may reference files outside their folder."""
         loaded: list[tuple[LoadedFile, bool]] = []
         errors: list[SpecError] = []
-        for f, explicit in entries:
+        for f, explicit in _yaml_files(paths):
             try:
-                loaded.append((load_file(f, self.vocabulary), explicit))
+                loaded.append((load_file(f, self.vocabulary, allow_outside=allow_outside), explicit))
             except SpecError as exc:
                 errors.append(exc)
         if errors:
             flat = [x for e in errors for x in (e, *e.others)]
             raise flat[0].with_others(flat[1:])
-        # files found in a folder that a task of this batch references are part of that task
         referenced = {p for ld, _ in loaded for p in ld.files[1:]}
-        loaded = [(ld, ex) for ld, ex in loaded if ex or ld.path not in referenced]
-        seen_paths: dict[Path, int] = {}
-        unique = []
-        for ld, ex in loaded:
-            if ld.path not in seen_paths:
-                seen_paths[ld.path] = 1
-                unique.append(ld)
-        # names: unique in the batch, and not defined by another (existing) file in the store
-        owners: dict[URIRef, Path] = {}
-        out = []
-        for ld in unique:
-            graph_iri = file_graph_iri(ld.path)
-            stale: list[URIRef] = []
-            conflict = None
-            for spec in ld.specs:
-                if isinstance(spec, SegmentSpec):
-                    continue
-                iri = task_iri(spec.task) if isinstance(spec, TaskSpec) else object_iri(spec.object)
-                label = f"task {spec.task!r}" if isinstance(spec, TaskSpec) else f"object {spec.object!r}"
-                if iri in owners and owners[iri] != ld.path:
-                    conflict = KnowledgeError(f"{label} is defined by both {owners[iri]} and {ld.path}",
-                                              hint="rename one of them, or load only one")
-                    break
-                owners[iri] = ld.path
-                for row in self.backend.query(Q.SPEC_GRAPH, {"spec": iri}, union_default=False).rows:
-                    g = row[1]
-                    if g == graph_iri:
-                        continue
-                    other = path_of_file_graph(g)
-                    if other is not None and not other.exists():
-                        stale.append(g)          # its file was moved or deleted: replace it
-                        continue
-                    conflict = KnowledgeError(
-                        f"{label} in {ld.path} is already defined by {other or g} in the knowledge base",
-                        hint=f"rename it, or `knowexec kb unload {other or g}` first")
-                    break
-                if conflict:
-                    break
-            if conflict is not None:
-                if on_conflict == "skip":
-                    continue
-                raise conflict
-            g = specs_to_graph(ld.specs, graph_iri)
-            self._document_triples(g, graph_iri, ld)
-            out.append((ld, graph_iri, g, tuple(dict.fromkeys(stale))))
-        return out
+        unique: dict[Path, LoadedFile] = {}
+        for ld, explicit in loaded:
+            if explicit or ld.path not in referenced:
+                unique.setdefault(ld.path, ld)
+        return list(unique.values())
+
+    def _plan(self, lds: list[LoadedFile], mode: str, state: _StoreState | None = None) -> list[_Write]:
+        """Each file's graph, checked against the batch and the store, then the preflight."""
+        if mode not in CONFLICT_MODES:
+            raise ValueError(f"on_conflict must be one of {', '.join(CONFLICT_MODES)}, not {mode!r}")
+        state = state or self._state()
+        previous = {ld.path: _previous_graphs(ld.path, state.documents) for ld in lds}
+        replacing = set().union(*previous.values())
+        claimed: dict[URIRef, Path] = {}
+        writes = [self._plan_write(ld, previous[ld.path], replacing, claimed, state, mode) for ld in lds]
+        self._preflight([spec for w in writes for spec in w.ld.specs])
+        return writes
+
+    def _plan_write(self, ld: LoadedFile, previous: set[URIRef], replacing: set[URIRef],
+                    claimed: dict[URIRef, Path], state: _StoreState, mode: str) -> _Write:
+        graph = source_graph_iri(ld.path)
+        keep: list[Spec] = []
+        kept: list[str] = []
+        withheld: list[str] = []
+        stale: list[URIRef] = []
+        removed = state.removed if mode == "keep" else set()
+        for spec in ld.specs:
+            iri = spec_iri(spec, graph)
+            owner = claimed.setdefault(iri, ld.path)
+            if owner != ld.path:
+                raise KnowledgeError(f"{_spec_label(spec)} is defined by both {owner} and {ld.path}",
+                                     hint="rename one of them, or load only one")
+            if iri in removed:
+                withheld.append(_spec_label(spec))
+                continue
+            others = [(g, src) for g, src in state.owners.get(iri, []) if g not in previous]
+            displaced = _displaced(spec, ld.path, others, replacing, mode)
+            if displaced is None:
+                kept.append(_spec_label(spec))
+                continue
+            stale += displaced
+            keep.append(spec)
+        ld = replace(ld, specs=keep)
+        triples = specs_to_graph(keep, graph)
+        self._document_triples(triples, graph, ld)
+        stale = list(dict.fromkeys(stale))
+        drop = tuple(dict.fromkeys([*sorted(previous - {graph}), *stale]))
+        return _Write(ld, graph, triples, drop, tuple(stale), bool(previous), tuple(kept), tuple(withheld))
+
+    def _preflight(self, specs: list[Spec]) -> None:
+        """Run the preflight hook on a batch: its errors raise (the first, the others attached)."""
+        if self.preflight is None or not specs:
+            return
+        errors = list(self.preflight(specs, self._object_lookup(specs)))
+        if errors:
+            raise errors[0].with_others(errors[1:])
+
+    def _object_lookup(self, specs: list[Spec]) -> ObjectLookup:
+        batch = {s.object: s for s in specs if isinstance(s, ObjectSpec)}
+        return lambda name: batch[name] if name in batch else self._find_object(name)
 
     @staticmethod
     def _document_triples(g: Graph, graph_iri: URIRef, ld: LoadedFile) -> None:
-        h = hashlib.sha256()
-        for f in ld.files + ld.model_files:
-            try:
-                h.update(Path(f).read_bytes())
-            except OSError:
-                pass
         g.add((graph_iri, RDF.type, KX.SpecDocument))
         g.add((graph_iri, KX.sourceFile, Literal(str(ld.path))))
-        g.add((graph_iri, KX.contentHash, Literal(h.hexdigest())))
-        g.add((graph_iri, KX.loadedAt, _dt_literal(datetime.now(timezone.utc))))
+        g.add((graph_iri, KX.contentHash, Literal(content_hash(ld))))
+        g.add((graph_iri, KX.loadedAt, _now()))
         for f in ld.files[1:]:
             g.add((graph_iri, KX.readsFile, Literal(str(f))))
 
-    def _reports(self, prepared, written: bool) -> list[LoadReport]:
-        existing = self.backend.graph_names()
+    def _commit(self, writes: list[_Write], lifecycle: Graph | None = None,
+                drop: Iterable[URIRef] = ()) -> None:
+        """Write the planned graphs, drop what they replace and forget the removal of every
+        spec written - one transaction on the embedded store. ``lifecycle``: the lifecycle
+        graph to write as it is (after that), else it is written only if a removal is forgotten."""
+        writes = [w for w in writes if w.ld.specs]
+        graphs: dict[GraphName, Graph] = {w.graph: w.triples for w in writes}
+        dropped = [g for g in dict.fromkeys([*drop, *(g for w in writes for g in w.drop)]) if g not in graphs]
+        written = [spec_iri(s, w.graph) for w in writes for s in w.ld.specs]
+        if lifecycle is not None:
+            _forget_removals(lifecycle, written)
+            graphs[LIFECYCLE_GRAPH] = lifecycle
+        elif written:
+            current = self._lifecycle()
+            if _forget_removals(current, written):
+                graphs[LIFECYCLE_GRAPH] = current
+        if graphs or dropped:
+            self.backend.replace_graphs(graphs, drop=dropped)
+
+    def _reports(self, writes: list[_Write], written: bool) -> list[LoadReport]:
         return [LoadReport(
-            path=ld.path, graph=gi,
-            tasks=tuple(s.task for s in ld.specs if isinstance(s, TaskSpec)),
-            segments=tuple(s.id for s in ld.specs if isinstance(s, SegmentSpec)),
-            objects=tuple(s.object for s in ld.specs if isinstance(s, ObjectSpec)),
-            files=tuple(ld.files), model_files=tuple(dict.fromkeys(ld.model_files)),
-            triples=len(g), replaced=gi in existing, stale_dropped=stale, written=written,
-        ) for ld, gi, g, stale in prepared]
+            path=w.ld.path, graph=w.graph,
+            tasks=tuple(s.task for s in w.ld.specs if isinstance(s, TaskSpec)),
+            segments=tuple(s.id for s in w.ld.specs if isinstance(s, SegmentSpec)),
+            objects=tuple(s.object for s in w.ld.specs if isinstance(s, ObjectSpec)),
+            files=tuple(w.ld.files), model_files=tuple(dict.fromkeys(w.ld.model_files)),
+            triples=len(w.triples), replaced=w.replaced, stale_dropped=w.stale, written=written,
+            kept=w.kept,
+        ) for w in writes if w.ld.specs or w.kept or not written]
 
-    def validate(self, paths: Iterable[str | Path]) -> list[LoadReport]:
+    def validate(self, paths: Iterable[str | Path], *, allow_outside: bool = False) -> list[LoadReport]:
         """Check files as ``load`` would (SpecError / KnowledgeError), changing nothing."""
-        return self._reports(self._prepare(paths), written=False)
+        return self._reports(self._plan(self._parse(paths, allow_outside), "error"), written=False)
 
-    def load(self, paths: Iterable[str | Path], *, on_conflict: str = "error") -> list[LoadReport]:
-        """Validate ALL files first (a bad one raises SpecError and nothing changes), then put
-        each file's specs in its own named graph, replacing what that file loaded before.
-        A task's referenced segment files are part of the task's graph. Folders load their
-        YAML files. ``on_conflict='skip'`` skips files whose names another file defines."""
-        prepared = self._prepare(paths, on_conflict)
-        reports = self._reports(prepared, written=True)
-        graphs = {gi: g for _, gi, g, _ in prepared}
-        stale = [s for *_, st in prepared for s in st]
-        if graphs or stale:
-            self.backend.replace_graphs(graphs, drop=stale)
-        return reports
+    def load(self, paths: Iterable[str | Path], *, on_conflict: str = "error",
+             allow_outside: bool = False) -> list[LoadReport]:
+        """Validate ALL files first (a bad one raises SpecError and nothing changes), run the
+        preflight on all their specs, then put each file's specs in its own named graph,
+        replacing what that file loaded before (also under an old store's graph name). A
+        task's referenced segment files are part of the task's graph. Folders load their
+        YAML files. ``on_conflict``: see ``CONFLICT_MODES``; ``allow_outside``: files may
+        reference segment and model files outside their folder."""
+        writes = self._plan(self._parse(paths, allow_outside), on_conflict)
+        self._commit(writes)
+        return self._reports(writes, written=True)
 
     def unload(self, paths: Iterable[str | Path]) -> list[URIRef]:
         """Drop the graphs of the given source files (or graph IRIs); returns those dropped."""
-        existing = self.backend.graph_names()
-        drop = []
-        for p in paths:
-            s = str(p)
-            g = URIRef(s) if isinstance(p, URIRef) or s.startswith("file:") or "://" in s else file_graph_iri(p)
-            if g in existing and g != ONTOLOGY_GRAPH:
-                drop.append(g)
-            else:
-                raise KnowledgeError(f"nothing is loaded from {p}",
-                                     hint="`knowexec kb list` shows the loaded sources")
-        self.backend.replace_graphs({}, drop=drop)
-        return drop
+        removals = self.remove(sources=paths)
+        return list(dict.fromkeys(r.graph for r in removals))
 
     def is_empty(self) -> bool:
         """True if the store holds no task, segment or object."""
         return not self.backend.query(Q.ANY_SPEC, union_default=False).boolean
 
-    def load_shipped(self) -> list[LoadReport]:
-        """(Re)load every YAML file under ``knowledge/shipped/`` (skipping any whose names the
-        user's own files already define)."""
-        if not any(SHIPPED_DIR.rglob("*.yaml")) and not any(SHIPPED_DIR.rglob("*.yml")):
-            return []
-        return self.load([SHIPPED_DIR], on_conflict="skip")
+    # -- the shipped specs ------------------------------------------------------------------
 
-    def ensure_shipped(self) -> list[LoadReport]:
-        """If the store holds no task, load every YAML file under ``knowledge/shipped/``
-        (skipping any whose names the user's own files already define)."""
-        if self.backend.query(Q.ANY_TASK, union_default=False).boolean:
-            return []
-        return self.load_shipped()
+    @staticmethod
+    def _shipped_files() -> list[Path]:
+        has_specs = any(SHIPPED_DIR.rglob("*.yaml")) or any(SHIPPED_DIR.rglob("*.yml"))
+        return [SHIPPED_DIR] if has_specs else []
+
+    def load_shipped(self) -> list[LoadReport]:
+        """(Re)load every YAML file under ``knowledge/shipped/``, also the specs the user
+        removed or edited, but none whose name a file of the user's defines."""
+        lifecycle = self._lifecycle()
+        lifecycle.remove((None, KX.removedAt, None))
+        _set_shipped_hash(lifecycle, shipped_tree_hash())
+        writes = self._plan(self._parse(self._shipped_files()), "skip")
+        self._commit(writes, lifecycle)
+        return self._reports(writes, written=True)
+
+    def ensure_shipped(self) -> ShippedSync:
+        """Bring the shipped specs up to date: into a store that holds none, all of them; else
+        the files whose content changed since the store took them, and new ones. Never a
+        spec the user removed (``remove``), edited (``update``) or defines in a file of their
+        own. Fast when nothing changed (one hash of the shipped folder); nothing on a store
+        opened read-only."""
+        if self.read_only or not self._shipped_files():
+            return ShippedSync()
+        tree = shipped_tree_hash()
+        lifecycle = self._lifecycle()
+        if lifecycle.value(SHIPPED_ROOT, KX.contentHash) == Literal(tree):
+            return ShippedSync()
+        state = self._state()
+        first = not any(_shipped_relative(g, d.source) for g, d in state.documents.items())
+        status = [(ld, _shipped_status(ld, state.documents)) for ld in self._parse(self._shipped_files())]
+        writes = self._plan([ld for ld, st in status if st in ("new", "changed", "renamed")], "keep", state)
+        orphans = [g for g, d in state.documents.items() if _no_longer_shipped(g, d.source) and not d.edited]
+        _set_shipped_hash(lifecycle, tree)
+        self._commit(writes, lifecycle, drop=orphans)
+        loaded = {w.ld.path for w in writes if w.ld.specs}
+        told = {ld.path for ld, st in status if st in ("new", "changed")}
+        return ShippedSync(
+            first=first,
+            refreshed=tuple(_rel(p) for p in sorted(loaded & told)),
+            kept=tuple(sorted([_rel(ld.path) for ld, st in status if st == "edited"]
+                              + [_rel(w.ld.path) for w in writes if w.kept and w.ld.path in told])),
+            dropped=tuple(str(_shipped_relative(g, state.documents[g].source)) for g in orphans),
+            reports=tuple(self._reports(writes, written=True)))
+
+    # -- removing --------------------------------------------------------------------------
+
+    def remove(self, names: Iterable[str] = (), *, sources: Iterable[str | Path] = (),
+               dry_run: bool = False) -> list[Removal]:
+        """Take specs out by name - ``NAME`` (a task or object), ``task:NAME``, ``object:NAME``,
+        ``segment:ID`` or ``FILE#ID`` (a segment loaded on its own) - and everything the
+        files (or graph IRIs) ``sources`` loaded. Only a spec's own triples go; a graph left
+        with no spec is dropped whole. Unknown names raise before anything changes. A removed
+        spec stays out of the automatic refresh of the shipped specs (``load`` brings it back).
+        ``dry_run``: only say what would go."""
+        catalog = self._catalog()
+        chosen = [e for n in names for e in _resolve_name(str(n), catalog)]
+        chosen += [e for s in sources for e in self._resolve_source(s, catalog)]
+        chosen = list(dict.fromkeys(chosen))
+        removals, graphs, drop = self._removal_plan(chosen, catalog)
+        if not dry_run and removals:
+            lifecycle = self._lifecycle()
+            stamp = _now()
+            for e in chosen:
+                if e.kind != "graph":
+                    lifecycle.set((e.iri, KX.removedAt, stamp))
+            graphs[LIFECYCLE_GRAPH] = lifecycle
+            self.backend.replace_graphs(graphs, drop=drop)
+        return removals
+
+    def _resolve_source(self, source: str | Path, catalog: list[_Entry]) -> list[_Entry]:
+        text = str(source)
+        if "://" in text:
+            wanted = {URIRef(text)}
+        else:
+            path = Path(text).expanduser().resolve()
+            wanted = {g for g, d in self._documents().items() if d.source == str(path)}
+            wanted |= {source_graph_iri(path), file_graph_iri(path)}
+        wanted -= set(_RESERVED_GRAPHS)
+        entries = [e for e in catalog if e.graph in wanted]
+        bare = (wanted & self.backend.graph_names()) - {e.graph for e in entries}
+        if not entries and not bare:
+            raise KnowledgeError(f"nothing is loaded from {source}",
+                                 hint="`knowexec kb list` shows the source file of every spec")
+        return entries + [_Entry(g, "graph", str(g), g, None) for g in sorted(bare)]
+
+    def _removal_plan(self, chosen: list[_Entry], catalog: list[_Entry]
+                      ) -> tuple[list[Removal], dict[GraphName, Graph], list[URIRef]]:
+        """What goes: per graph, the chosen specs' triples, or the whole graph if no spec is left."""
+        removals: list[Removal] = []
+        graphs: dict[GraphName, Graph] = {}
+        drop: list[URIRef] = []
+        by_graph = lambda e: str(e.graph)  # noqa: E731
+        for _, group in groupby(sorted(chosen, key=by_graph), key=by_graph):
+            entries = list(group)
+            graph = entries[0].graph
+            content = self._graph(graph)
+            whole = not [e for e in catalog if e.graph == graph and e not in entries]
+            for e in entries:
+                mine = [t for t in content if e.kind == "graph" or _below(t[0], e.iri)]
+                removals.append(Removal(e.kind, e.name, len(mine), graph, e.source, whole))
+                for t in mine:
+                    content.remove(t)
+            if whole:
+                drop.append(graph)
+            else:
+                graphs[graph] = content
+        return removals, graphs, drop
+
+    # -- SPARQL updates --------------------------------------------------------------------
+
+    def update(self, sparql: str) -> UpdateReport:
+        """Run a SPARQL update (edit specs in their file's graph to change the next run) with
+        the safety of a load: afterwards every task, object and segment must still read back,
+        nothing may be defined twice, and the specs of the graphs it changed must pass the
+        preflight - else the store is put back as it was and the error says which spec broke
+        and why. A graph of a loaded file that an update changed is marked edited
+        (``kx:editedAt``): the automatic refresh of the shipped specs leaves it alone."""
+        if not is_update(sparql):
+            raise KnowledgeError("this is not a SPARQL update (INSERT, DELETE, DROP, ...)",
+                                 hint="run queries (SELECT, ASK, CONSTRUCT, DESCRIBE) with `knowexec kb query`"
+                                      " without --update")
+        before = _graph_sets(self.backend.dump_nquads())
+        self.backend.update(sparql)
+        after = _graph_sets(self.backend.dump_nquads())
+        changed = sorted((g for g in before.keys() | after.keys() if before.get(g) != after.get(g)),
+                         key=lambda g: "" if g is None else str(g))
+        if not changed:
+            return UpdateReport((), 0, 0, 0)
+        try:
+            checked = self._check_after_update(changed)
+        except (KnowledgeError, SpecError):
+            self.backend.replace_graphs({g: _rdflib_graph(before.get(g, ())) for g in changed})
+            raise
+        self._mark_edited([g for g in changed if g is not None])
+        added = sum(len(after.get(g, set()) - before.get(g, set())) for g in changed)
+        removed = sum(len(before.get(g, set()) - after.get(g, set())) for g in changed)
+        return UpdateReport(tuple(changed), added, removed, checked)
+
+    def _check_after_update(self, changed: list[GraphName]) -> int:
+        catalog = self._catalog()
+        named = [e for e in catalog if e.kind != "segment"]
+        for _, group in groupby(sorted(named, key=lambda e: str(e.iri)), key=lambda e: e.iri):
+            entries = list(group)
+            if len(entries) > 1:
+                raise _undone(f"{entries[0].kind} {entries[0].name!r} would be defined in {len(entries)} graphs: "
+                              + ", ".join(f"<{e.graph}>" for e in entries), "keep each spec in one graph")
+        specs = [(e, self._read_back(e)) for e in catalog]
+        everything = DEFAULT_GRAPH in changed
+        self._preflight([spec for e, spec in specs if everything or e.graph in changed])
+        return len(specs)
+
+    def _read_back(self, e: _Entry) -> Spec:
+        reader = {"task": task_from_rdf, "object": object_from_rdf, "segment": segment_from_rdf}[e.kind]
+        try:
+            return reader(self._subtree(e.iri), e.iri)
+        except KnowledgeError as exc:
+            raise _undone(f"{e.kind} {e.name!r} (graph <{e.graph}>) would no longer read back: {exc.message}",
+                          exc.hint) from None
+
+    def _mark_edited(self, graphs: list[URIRef]) -> None:
+        documents = self._documents()
+        ops = []
+        for g in (g for g in graphs if g in documents):
+            ops.append(f"DELETE WHERE {{ GRAPH <{g}> {{ <{g}> <{KX.editedAt}> ?t }} }}")
+            ops.append(f"INSERT DATA {{ GRAPH <{g}> {{ <{g}> <{KX.editedAt}> {_now().n3()} }} }}")
+        if ops:
+            self.backend.update(" ;\n".join(ops))
 
     # -- reading ---------------------------------------------------------------------------
 
@@ -420,9 +1041,15 @@ class KnowledgeBase:
 
     def object(self, name: str) -> ObjectSpec:
         """The object ``name``, read from the knowledge base."""
+        found = self._find_object(name)
+        if found is None:
+            raise self._unknown("object", name, [r["object"] for r in self.objects()])
+        return found
+
+    def _find_object(self, name: str) -> ObjectSpec | None:
         iri = object_iri(name)
         if not self.backend.query(Q.SPEC_GRAPH, {"spec": iri}, union_default=False).rows:
-            raise self._unknown("object", name, [r["object"] for r in self.objects()])
+            return None
         return object_from_rdf(self._subtree(iri), iri)
 
     # -- SPARQL ----------------------------------------------------------------------------
@@ -431,10 +1058,6 @@ class KnowledgeBase:
         """Run a SPARQL query; ``bindings`` (name -> rdflib term or Python value) are bound
         as data, never pasted into the text."""
         return self.backend.query(sparql, bindings)
-
-    def update(self, sparql: str) -> None:
-        """Run a SPARQL update (edit specs in their file's graph to change the next run)."""
-        self.backend.update(sparql)
 
     def export(self, fmt: str = "turtle", graph: str | URIRef | None = None) -> str:
         """The store (or one graph) as ``turtle`` (triples of all graphs merged), ``trig`` or
@@ -487,6 +1110,11 @@ class KnowledgeBase:
         g.add((ep, KX.summary, Literal(summary_json, datatype=RDF.JSON)))
         self.backend.replace_graphs({gi: g})
         return ep
+
+    def episode_of_run(self, run_dir: str | Path) -> str | None:
+        """The IRI of the episode recorded for a run folder, if there is one."""
+        rows = self.backend.query(Q.EPISODE_OF_RUN, {"run": Literal(str(run_dir))}, union_default=False).rows
+        return str(rows[0][1]) if rows else None
 
     def episodes(self, task: str | None = None, *, summary: bool = False) -> list[dict[str, Any]]:
         """Recorded runs, newest first (of one task if given): started, task, outcome, state,

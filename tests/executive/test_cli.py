@@ -38,7 +38,7 @@ def custom_task(folder: Path, name: str = "short_open", past: float = 0.03, **se
 
 
 @pytest.mark.parametrize("args", [[], ["kb"], ["kb", "load"], ["kb", "validate"], ["kb", "list"], ["kb", "show"],
-                                  ["kb", "query"], ["kb", "export"], ["run"]])
+                                  ["kb", "query"], ["kb", "export"], ["kb", "remove"], ["kb", "record"], ["run"]])
 def test_help_everywhere(args, capsys):
     with pytest.raises(SystemExit) as exc:
         main([*args, "--help"])
@@ -154,8 +154,14 @@ def test_run_failure_exits_1(kb, tmp_path, capsys):
 
 
 def test_run_setup_error_exits_2(kb, tmp_path, capsys):
+    from knowexec.executive.vocabulary import default_vocabulary
+    from knowexec.knowledge.store import KnowledgeBase
+
     path = custom_task(tmp_path, name="bad_primitive", primitive="teleport")
-    assert cli(capsys, "kb", "load", str(path))[0] == 0
+    code, _, err = cli(capsys, "kb", "load", str(path))             # the load's preflight refuses it
+    assert code == 2 and "teleport" in err and "bad_primitive.yaml" in err
+    with KnowledgeBase.open(kb, default_vocabulary()) as store:      # a store without the preflight takes it
+        store.load([path])
     code, _, err = cli(capsys, "run", "bad_primitive", "--quiet")
     assert code == 2 and "teleport" in err and "segment 1" in err
     assert not (tmp_path / "runs").exists()
@@ -222,3 +228,127 @@ def test_sigint_halts_the_run_and_still_writes_it(kb, tmp_path):
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["status"] == "halted" and summary["ticks"] > 100
     assert (folder / "trace.csv").stat().st_size > 10_000
+
+
+# ----------------------------------------------------------------------------- the store's location and lifecycle
+
+@pytest.mark.parametrize("location, says", [
+    ("ftp://host/kb", "scheme 'ftp'"), ("http://[::1", "not a valid URL"), ("http://127.0.0.1:abc", "not a valid URL"),
+    ("HTTP://127.0.0.1:9", "cannot reach the SPARQL endpoint at http://127.0.0.1:9"),
+])
+def test_kb_location_is_parsed_strictly(kb, tmp_path, capsys, location, says):
+    code, _, err = cli(capsys, "--kb", location, "kb", "list", "tasks")
+    assert code == 2 and says in err and "Traceback" not in err
+    assert not (tmp_path / "ftp:").exists() and not (tmp_path / "http:").exists()
+
+
+def test_kb_export_to_a_missing_folder_is_a_clear_error(kb, tmp_path, capsys):
+    code, _, err = cli(capsys, "kb", "export", "--format", "nquads", "-o", str(tmp_path / "missing" / "kb.nq"))
+    assert code == 2 and "the folder" in err and "does not exist" in err and "Traceback" not in err
+    assert not (tmp_path / "missing").exists()
+
+
+def test_kb_remove_lists_what_goes_and_a_dry_run_changes_nothing(kb, tmp_path, capsys):
+    before = cli(capsys, "kb", "export", "--format", "nquads")[1]
+    code, out, _ = cli(capsys, "kb", "remove", "tray_closing", "--dry-run")
+    assert code == 0 and "would remove 1 spec(s)" in out and "(dry run: nothing was changed)" in out
+    assert "task" in out and "tray_closing" in out and "shipped/drawer/tray_closing.yaml (dropped)" in out
+    assert cli(capsys, "kb", "export", "--format", "nquads")[1] == before
+    code, _, err = cli(capsys, "kb", "remove", "tray_closin")
+    assert code == 2 and "did you mean 'tray_closing'" in err and "nothing was removed" in err
+    code, out, _ = cli(capsys, "kb", "remove", "tray_closing")
+    assert code == 0 and "removed 1 spec(s)" in out
+    assert "tray_closing" not in cli(capsys, "kb", "list", "tasks")[1]    # and it does not come back
+    assert cli(capsys, "kb", "load", "--shipped")[0] == 0
+    assert "tray_closing" in cli(capsys, "kb", "list", "tasks")[1]
+    assert cli(capsys, "kb", "remove")[0] == 2
+
+
+def test_a_name_conflict_hint_names_the_real_command(kb, tmp_path, capsys):
+    path = tmp_path / "drawer_opening.yaml"
+    path.write_text((SHIPPED / "drawer_opening.yaml").read_text())
+    code, _, err = cli(capsys, "kb", "load", str(path))
+    assert code == 2 and "already defined by" in err and "`knowexec kb remove drawer_opening`" in err
+
+
+def test_kb_query_refuses_an_update_without_the_flag(kb, capsys):
+    code, _, err = cli(capsys, "kb", "query", "DELETE WHERE { GRAPH ?g { ?s ?p ?o } }")
+    assert code == 2 and "--update" in err and "Traceback" not in err
+    code, _, err = cli(capsys, "kb", "query", "--update", "SELECT * WHERE { ?s ?p ?o }")
+    assert code == 2 and "not a SPARQL update" in err
+
+
+def test_a_sparql_update_of_the_stop_condition_changes_the_next_run(kb, tmp_path, capsys):
+    """The README's promise: edit a spec in the knowledge base by SPARQL, the next run changes."""
+    path = custom_task(tmp_path, name="partial_open", past=0.03)
+    cli(capsys, "kb", "load", str(path))
+    assert cli(capsys, "run", "partial_open", "--quiet", "--no-plots", "--runs", "a")[0] == 0
+    update = """DELETE { GRAPH ?g { ?stop kx:arguments ?old } } INSERT { GRAPH ?g { ?stop kx:arguments ?new } }
+                WHERE { GRAPH ?g { ?task kx:name "partial_open" ; kx:hasSegment ?seg . ?seg kx:stopCondition ?stop .
+                                   ?stop kx:arguments ?old }
+                        BIND(STRDT(REPLACE(STR(?old), '"value":0.03', '"value":0.07'), rdf:JSON) AS ?new) }"""
+    code, out, err = cli(capsys, "kb", "query", "--update", update)
+    assert code == 0 and "updated 1 graph(s) (1 triple(s) added, 1 removed)" in out, out + err
+    assert cli(capsys, "run", "partial_open", "--quiet", "--no-plots", "--runs", "b")[0] == 0
+    ends = [json.loads((next((tmp_path / r).iterdir()) / "summary.json").read_text())["sim_time_s"] for r in "ab"]
+    assert ends[1] > ends[0] + 0.1
+
+
+def test_an_update_that_breaks_a_task_is_undone(kb, capsys):
+    before = cli(capsys, "kb", "export", "--format", "nquads")[1]
+    code, _, err = cli(capsys, "kb", "query", "--update",
+                       "DELETE { GRAPH ?g { ?s kx:threshold ?t } } WHERE { GRAPH ?g { ?s kx:threshold ?t } }")
+    assert code == 2 and "the update was undone" in err and "no kx:threshold" in err and "Traceback" not in err
+    assert cli(capsys, "kb", "export", "--format", "nquads")[1] == before
+    code, _, err = cli(capsys, "kb", "query", "--update", """DELETE { GRAPH ?g { ?s kx:primitive ?p } }
+        INSERT { GRAPH ?g { ?s kx:primitive "teleport" } }
+        WHERE { GRAPH ?g { ?t kx:name "drawer_opening" ; kx:hasSegment ?s . ?s kx:primitive ?p } }""")
+    assert code == 2 and "the update was undone" in err and "teleport" in err and "drawer_opening.yaml" in err
+    assert cli(capsys, "kb", "export", "--format", "nquads")[1] == before
+
+
+def test_a_changed_shipped_spec_is_refreshed_with_one_line(kb, tmp_path, capsys, monkeypatch):
+    import shutil
+
+    from knowexec.knowledge import rdf, store
+
+    root = tmp_path / "install" / "knowledge" / "shipped"
+    shutil.copytree(SHIPPED.parent, root)
+    monkeypatch.setattr(rdf, "SHIPPED_DIR", root)
+    monkeypatch.setattr(store, "SHIPPED_DIR", root)
+    code, _, err = cli(capsys, "kb", "list", "tasks")
+    assert code == 0 and "refreshed" not in err
+    target = root / "drawer" / "drawer_opening.yaml"
+    target.write_text(target.read_text().replace("timeout: 10.0", "timeout: 12.0"))
+    code, _, err = cli(capsys, "kb", "show", "drawer_opening")
+    assert err.splitlines() == ["knowexec: refreshed 1 shipped spec file(s) that changed: drawer/drawer_opening.yaml"]
+    assert "timeout: 12.0" in cli(capsys, "kb", "show", "drawer_opening")[1]
+    assert cli(capsys, "kb", "list", "tasks")[2] == ""
+
+
+def test_a_run_whose_episode_cannot_be_recorded_says_how_to_record_it(kb, tmp_path, capsys, monkeypatch):
+    from knowexec.executive import cli as cli_module
+    from knowexec.executive.vocabulary import default_vocabulary
+    from knowexec.knowledge.store import KnowledgeBase
+
+    monkeypatch.setattr(cli_module, "LOCK_WAIT_READ", 0.2)
+    monkeypatch.setattr(cli_module, "LOCK_WAIT_WRITE", 0.2)
+    assert cli(capsys, "kb", "list", "tasks")[0] == 0            # the store, with the shipped specs
+    holder = KnowledgeBase.open(kb, default_vocabulary())        # another process holds the store
+    try:
+        code, out, err = cli(capsys, "run", "drawer_opening", "--quiet", "--no-plots", "--runs", "runs")
+    finally:
+        holder.close()
+    assert code == 0 and "drawer_opening: succeeded" in out and "episode: not recorded" in out
+    (folder,) = (tmp_path / "runs").iterdir()
+    assert "the episode was not recorded" in err and f"`knowexec kb record runs/{folder.name}`" in err
+    assert "in use by another process" in err and "Traceback" not in err
+    assert "drawer_opening" not in cli(capsys, "kb", "list", "episodes")[1]
+    code, out, _ = cli(capsys, "kb", "record", str(folder))
+    assert code == 0 and "recorded" in out
+    episodes = cli(capsys, "kb", "list", "episodes")[1]
+    assert "drawer_opening" in episodes and "succeeded" in episodes and folder.name in episodes
+    code, _, err = cli(capsys, "kb", "record", str(folder))
+    assert code == 2 and "already recorded" in err
+    code, _, err = cli(capsys, "kb", "record", str(tmp_path))
+    assert code == 2 and "not a run folder" in err

@@ -16,7 +16,7 @@ from kb_helpers import SEGMENT, TASK
 from knowexec.knowledge import queries as Q
 from knowexec.knowledge.errors import KnowledgeError, SpecError
 from knowexec.knowledge.loader import load_task_file
-from knowexec.knowledge.rdf import KX, file_graph_iri, task_segment_iri
+from knowexec.knowledge.rdf import KX, source_graph_iri, task_segment_iri
 from knowexec.knowledge.store import KnowledgeBase, SparqlEndpointBackend
 from knowexec.executive.vocabulary import default_vocabulary
 
@@ -93,12 +93,12 @@ def test_load_query_reload_export_episode(kb, write):
     assert kb.object("dough").extra == {"volume": 0.0002}
     assert [r["task"] for r in kb.tasks()] == ["roll"]
     assert kb.segments()[0]["models"] == "CDS, GMR"
-    n = _count(kb, file_graph_iri(task_file))
+    n = _count(kb, source_graph_iri(task_file))
 
     # reload: the graph is replaced (PUT), no duplicates; a change shows in the next read
     task_file.write_text(TASK.replace("threshold: 0.01", "threshold: 0.03"))
     (rep,) = kb.load([task_file])
-    assert rep.replaced and _count(kb, file_graph_iri(task_file)) == n
+    assert rep.replaced and _count(kb, source_graph_iri(task_file)) == n
     assert kb.task("roll").segment(2.0).threshold == 0.03
     rows = kb.query(Q.SEGMENT_THRESHOLD, {"segment": task_segment_iri("roll", 2.0)}).rows
     assert [float(r[1]) for r in rows] == [0.03]
@@ -113,7 +113,7 @@ def test_load_query_reload_export_episode(kb, write):
     # export
     g = Graph().parse(data=kb.export("turtle"), format="turtle")
     assert {float(o) for o in g.objects(None, KX.threshold)} == {0.002, 0.03}
-    assert f"<{file_graph_iri(task_file)}>" in kb.export("nquads")
+    assert f"<{source_graph_iri(task_file)}>" in kb.export("nquads")
 
     # episodes
     ep = kb.record_episode("roll", "halted", 100.0, 101.5, "/runs/r1", {"ticks": 1500})

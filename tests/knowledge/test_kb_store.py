@@ -12,7 +12,7 @@ from kb_helpers import SEGMENT, SHIPPED, TASK
 from knowexec.knowledge import queries as Q
 from knowexec.knowledge.errors import KnowledgeError, SpecError
 from knowexec.knowledge.loader import load_spec_file, load_task_file
-from knowexec.knowledge.rdf import KX, ONTOLOGY_GRAPH, SOMA, file_graph_iri, task_iri, task_segment_iri
+from knowexec.knowledge.rdf import KX, ONTOLOGY_GRAPH, SOMA, source_graph_iri, task_iri, task_segment_iri
 from knowexec.knowledge.store import (
     KnowledgeBase, OxigraphBackend, QueryResult, RdflibMemoryBackend, default_location, inject_values,
 )
@@ -66,7 +66,7 @@ def test_ontology_graph_present(kb):
 
 def test_load_and_read_task_from_rdf(kb, task_file):
     (rep,) = kb.load([task_file])
-    assert rep.tasks == ("roll",) and rep.graph == file_graph_iri(task_file) and not rep.replaced
+    assert rep.tasks == ("roll",) and rep.graph == source_graph_iri(task_file) and not rep.replaced
     assert len(rep.files) == 2 and len(rep.model_files) == 4 and "loaded" in str(rep)
     assert kb.task("roll") == load_task_file(task_file, VOCAB)
     assert kb.tasks() == [{"task": "roll", "objects": "dough", "segments": 2, "sequence": "1, 2",
@@ -120,13 +120,17 @@ def test_validate_changes_nothing(kb, task_file):
 
 def test_edit_in_the_kb_changes_the_next_run(kb, task_file):
     kb.load([task_file])
-    g = file_graph_iri(task_file)
+    g = source_graph_iri(task_file)
     seg = task_segment_iri("roll", 2.0)
     kb.update(f"""DELETE {{ GRAPH <{g}> {{ <{seg}> kx:threshold ?t }} }}
                   INSERT {{ GRAPH <{g}> {{ <{seg}> kx:threshold "0.007"^^xsd:double }} }}
                   WHERE  {{ GRAPH <{g}> {{ <{seg}> kx:threshold ?t }} }}""")
     assert kb.task("roll").segment(2.0).threshold == 0.007
-    kb.update(f'INSERT DATA {{ <{seg}> kx:threshold "0.009"^^xsd:double }}')   # a second value
+    before = quads(kb)
+    with pytest.raises(KnowledgeError, match="update was undone.*task 'roll'.*2 values of kx:threshold"):
+        kb.update(f'INSERT DATA {{ <{seg}> kx:threshold "0.009"^^xsd:double }}')   # a second value
+    assert quads(kb) == before and kb.task("roll").segment(2.0).threshold == 0.007
+    kb.backend.update(f'INSERT DATA {{ <{seg}> kx:threshold "0.009"^^xsd:double }}')   # unchecked
     with pytest.raises(KnowledgeError, match="2 values of kx:threshold"):
         kb.task("roll")
 
@@ -152,20 +156,20 @@ def test_name_conflicts(kb, write, task_file):
     kb.load([task_file])
     other = write("other/task.yaml", TASK.replace("- reach.yaml", "- ../reach.yaml"))
     with pytest.raises(KnowledgeError, match="already defined by"):
-        kb.load([other])
+        kb.load([other], allow_outside=True)
     with pytest.raises(KnowledgeError, match="defined by both"):
-        KnowledgeBase(RdflibMemoryBackend(), VOCAB).load([task_file, other])
+        KnowledgeBase(RdflibMemoryBackend(), VOCAB).load([task_file, other], allow_outside=True)
     # the first file was moved away: its stale graph is replaced
     task_file.unlink()
-    (rep,) = kb.load([other])
-    assert rep.stale_dropped == (file_graph_iri(task_file),)
+    (rep,) = kb.load([other], allow_outside=True)
+    assert rep.stale_dropped == (source_graph_iri(task_file),)
     assert kb.task("roll").source == other.resolve()
-    assert file_graph_iri(task_file) not in kb.backend.graph_names()
+    assert source_graph_iri(task_file) not in kb.backend.graph_names()
 
 
 def test_unload(kb, task_file):
     kb.load([task_file])
-    assert kb.unload([task_file]) == [file_graph_iri(task_file)]
+    assert kb.unload([task_file]) == [source_graph_iri(task_file)]
     assert kb.is_empty()
     with pytest.raises(KnowledgeError, match="nothing is loaded"):
         kb.unload([task_file])
@@ -178,9 +182,10 @@ def test_folder_load_keeps_referenced_segments_in_their_task(kb, task_file):
 
 def test_shipped(kb):
     assert kb.is_empty()
-    reps = kb.ensure_shipped()
-    assert {r.path.name for r in reps} >= {"table_2_3_rolling.yaml"}
-    assert kb.ensure_shipped() == [] or not any(r.tasks for r in reps)
+    sync = kb.ensure_shipped()
+    assert sync.first and sync.message() is None
+    assert {r.path.name for r in sync.reports} >= {"table_2_3_rolling.yaml"}
+    assert kb.ensure_shipped().reports == ()
     for p in SHIPPED.rglob("*.yaml"):
         for spec in load_spec_file(p, VOCAB):
             if hasattr(spec, "task"):
@@ -230,7 +235,7 @@ def test_export_is_exact(kb, task_file):
     assert thr == {0.002, 0.01}
     ds = Dataset()
     ds.parse(data=kb.export("nquads"), format="nquads")
-    assert URIRef(str(file_graph_iri(task_file))) in {c.identifier for c in ds.graphs()}
+    assert URIRef(str(source_graph_iri(task_file))) in {c.identifier for c in ds.graphs()}
     assert "GRAPH" in kb.export("trig") or "{" in kb.export("trig")
     with pytest.raises(KnowledgeError, match="unknown export format"):
         kb.export("xml")
