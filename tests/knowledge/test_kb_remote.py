@@ -138,3 +138,23 @@ def test_unreachable_endpoint_is_a_clear_error():
     with pytest.raises(KnowledgeError) as e:
         KnowledgeBase.open(url, VOCAB)
     assert url in str(e.value) and "oxigraph serve --location DIR --bind 127.0.0.1:7878" in str(e.value)
+
+
+def test_lifecycle_on_a_remote_endpoint(kb, write):
+    """remove, a checked update (undone when it breaks a spec, also in the default graph) and
+    the shipped specs' first load, through the Graph Store Protocol."""
+    things = write("things.yaml", "object: cup\nkind: rigid\nmesh: cup1\n---\nobject: plate\nkind: rigid\n")
+    kb.load([things])
+    (r,) = kb.remove(["cup"])
+    assert not r.graph_dropped and [o["object"] for o in kb.objects()] == ["plate"]
+    before = set(kb.export("nquads").splitlines())
+    plate = "https://w3id.org/knowexec/kb/object/plate"
+    with pytest.raises(KnowledgeError, match="update was undone.*'plate'.*2 values of kx:load"):
+        kb.update(f'INSERT DATA {{ <{plate}> kx:load "1.0"^^xsd:double }}')        # into the default graph
+    assert set(kb.export("nquads").splitlines()) == before
+    rep = kb.update(f'DELETE {{ GRAPH ?g {{ <{plate}> kx:load ?l }} }} INSERT {{ GRAPH ?g {{ <{plate}> kx:load 2.0e0 }} }}'
+                    f' WHERE {{ GRAPH ?g {{ <{plate}> kx:load ?l }} }}')
+    assert rep.added == rep.removed == 1 and kb.object("plate").load == 2.0
+    sync = kb.ensure_shipped()
+    assert sync.first and "drawer_opening" in {t["task"] for t in kb.tasks()}
+    assert kb.ensure_shipped().reports == ()
