@@ -497,15 +497,14 @@ def _set_shipped_hash(lifecycle: Graph, tree_hash: str) -> None:
 
 
 def _shipped_status(ld: LoadedFile, documents: Mapping[URIRef, _Document]) -> str:
-    """A shipped file against the store: ``new``, ``edited`` (by a SPARQL update: the user's
-    now), ``changed``, ``renamed`` (the same content under an old graph name) or ``same``."""
+    """A shipped file against the store: ``new``, ``changed``, ``edited`` (changed, but a
+    SPARQL update edited the store's copy: the user's now), ``renamed`` (the same content
+    under an old graph name) or ``same``."""
     previous = _previous_graphs(ld.path, documents)
     if not previous:
         return "new"
-    if any(documents[g].edited for g in previous):
-        return "edited"
     if any(documents[g].hash != content_hash(ld) for g in previous):
-        return "changed"
+        return "edited" if any(documents[g].edited for g in previous) else "changed"
     return "same" if previous == {source_graph_iri(ld.path)} else "renamed"
 
 
@@ -833,7 +832,8 @@ class KnowledgeBase:
         if lifecycle.value(SHIPPED_ROOT, KX.contentHash) == Literal(tree):
             return ShippedSync()
         state = self._state()
-        first = not any(_shipped_relative(g, d.source) for g, d in state.documents.items())
+        first = lifecycle.value(SHIPPED_ROOT, KX.contentHash) is None and \
+            not any(_shipped_relative(g, d.source) for g, d in state.documents.items())
         status = [(ld, _shipped_status(ld, state.documents)) for ld in self._parse(self._shipped_files())]
         writes = self._plan([ld for ld, st in status if st in ("new", "changed", "renamed")], "keep", state)
         orphans = [g for g, d in state.documents.items() if _no_longer_shipped(g, d.source) and not d.edited]

@@ -256,6 +256,28 @@ def test_the_users_specs_never_change_behind_their_back(kb, shipped, write):
     assert kb.task("drawer_closing").segments[0].timeout != 11.0
 
 
+def test_an_edited_shipped_spec_is_reported_only_when_its_file_changes(kb, shipped):
+    kb.ensure_shipped()
+    kb.update("DELETE { GRAPH ?g { ?o kx:mass ?m } } INSERT { GRAPH ?g { ?o kx:mass 5.0e0 } }"
+              ' WHERE { GRAPH ?g { ?o kx:name "drawer" ; kx:mass ?m } }')
+    target = shipped / "drawer" / "drawer_opening.yaml"
+    target.write_text(target.read_text() + "\n# changed upstream\n")
+    sync = kb.ensure_shipped()
+    assert (sync.refreshed, sync.kept) == (("drawer/drawer_opening.yaml",), ())
+    (shipped / "drawer" / "drawer.yaml").write_text((shipped / "drawer" / "drawer.yaml").read_text() + "\n#\n")
+    assert kb.ensure_shipped().kept == ("drawer/drawer.yaml",) and kb.object("drawer").mass == 5.0
+
+
+def test_a_store_whose_shipped_specs_were_all_removed_hears_of_new_ones(kb, shipped):
+    kb.ensure_shipped()
+    kb.remove([t["task"] for t in kb.tasks()] + [o["object"] for o in kb.objects()] + ["table_2_3_rolling.yaml#2"])
+    assert kb.is_empty()
+    (shipped / "drawer" / "extra.yaml").write_text("object: extra_box\nkind: rigid\n")
+    sync = kb.ensure_shipped()
+    assert sync.refreshed == ("drawer/extra.yaml",) and "refreshed 1" in sync.message()
+    assert [o["object"] for o in kb.objects()] == ["extra_box"]
+
+
 def test_an_old_stores_shipped_graphs_are_renamed_quietly(kb, shipped, tmp_path):
     other_clone = tmp_path / "old_clone" / "knowledge" / "shipped"
     shutil.copytree(shipped, other_clone)
