@@ -67,8 +67,14 @@ def _parser() -> argparse.ArgumentParser:
                                    "whose episode could not be recorded when it ended.")
     c.add_argument("folder", type=Path, metavar="RUN_FOLDER")
 
-    c = kbs.add_parser("validate", parents=[common], help="check YAML spec files without loading them")
+    c = kbs.add_parser("validate", parents=[common], help="check YAML spec files without loading them",
+                       description="Check files as `kb load` would, loading nothing: the format, and the "
+                                   "preflight (objects known in the files or the knowledge base, the world "
+                                   "builds, every segment binds, every condition compiles). Lists every "
+                                   "problem with its file, line and field.")
     c.add_argument("paths", nargs="+", type=Path, metavar="PATH")
+    c.add_argument("--allow-outside", action="store_true",
+                   help="let specs reference segment and model files outside their folder")
 
     c = kbs.add_parser("list", parents=[common], help="list tasks, segments, objects, models or episodes")
     c.add_argument("what", nargs="?", default="all",
@@ -207,14 +213,6 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _run(args)
     if args.command == "demo":
         return _DEMO_COMMANDS[args.demo_command](args)
-    if args.kb_command == "validate":
-        from knowexec.knowledge.loader import load_spec_file
-
-        vocabulary = _vocabulary(args)
-        for path in args.paths:
-            specs = load_spec_file(path, vocabulary)
-            print(f"{path}: ok ({', '.join(_describe(s) for s in specs)})")
-        return EXIT_OK
     writes = args.kb_command in _KB_WRITES or getattr(args, "update", False)
     kb = _open_kb(args, lock_wait=LOCK_WAIT_WRITE if writes else LOCK_WAIT_READ)
     try:
@@ -223,16 +221,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         kb.close()
 
 
-def _describe(spec) -> str:
-    from knowexec.knowledge.spec import ObjectSpec, SegmentSpec, TaskSpec
-
-    if isinstance(spec, TaskSpec):
-        return f"task {spec.task} with {len(spec.segments)} segment(s)"
-    if isinstance(spec, SegmentSpec):
-        return f"segment {spec.id:g} on {spec.object}"
-    if isinstance(spec, ObjectSpec):
-        return f"object {spec.object} ({spec.kind})"
-    return type(spec).__name__
+def _kb_validate(kb, args) -> int:
+    for report in kb.validate(args.paths, allow_outside=args.allow_outside):
+        specs = [f"task {t}" for t in report.tasks] + [f"segment {s:g}" for s in report.segments] + \
+                [f"object {o}" for o in report.objects]
+        print(f"{report.path}: ok ({', '.join(specs) or 'nothing'})")
+    return EXIT_OK
 
 
 def _kb_load(kb, args) -> int:
@@ -381,7 +375,7 @@ def _kb_export(kb, args) -> int:
     return EXIT_OK
 
 
-_KB_COMMANDS = {"load": _kb_load, "remove": _kb_remove, "record": _kb_record, "list": _kb_list,
+_KB_COMMANDS = {"validate": _kb_validate, "load": _kb_load, "remove": _kb_remove, "record": _kb_record, "list": _kb_list,
                 "show": _kb_show, "query": _kb_query, "export": _kb_export}
 
 

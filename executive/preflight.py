@@ -75,11 +75,15 @@ def check_task(task: TaskSpec, lookup_object: Callable[[str], ObjectSpec | None]
     planned = {n.segment_id for n in nodes if isinstance(n, SegmentLeaf)}
     nodes += [SegmentLeaf(s.id) for s in task.segments if s.id not in planned]   # unplanned: check them too
     for node in nodes:
+        problems: list[SetupError] = []
         try:
-            node.setup_self(run)
+            node.bind(run) if isinstance(node, SegmentLeaf) else node.setup_self(run)
         except SetupError as exc:
-            segment = node.segment if isinstance(node, SegmentLeaf) else None
-            errors.append(_from_setup(task, exc, segment, objects))
+            problems.append(exc)
+        if isinstance(node, SegmentLeaf):              # its conditions, whether it bound or not
+            problems += node.condition_problems(run)
+        segment = node.segment if isinstance(node, SegmentLeaf) else None
+        errors += [_from_setup(task, exc, segment, objects) for exc in problems]
     unique: dict[str, SpecError] = {}                # a segment run by two leaves: its errors once
     for e in errors:
         unique.setdefault(str(e), e)

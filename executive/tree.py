@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 from knowexec.knowledge.spec import Condition, PlanNode, SegmentSpec, TaskSpec, task_plan
 
-from .binding import bind_segment, primitive_name
+from .binding import attractor_in_world, bind_segment, primitive_name
 from .conditions import Check, ConditionContext, ConditionError, compile_condition, default_stop, describe_condition
 from .errors import SetupError
 from .trace import BASE_COLUMNS
@@ -390,6 +390,11 @@ class SegmentLeaf(Node):
 
     # -- setup: bind and compile once, before any motion ------------------------------
     def setup_self(self, run: RunContext) -> None:
+        self.bind(run)
+        self._compile_conditions(run.world.observe())   # every condition resolves now, or never
+
+    def bind(self, run: RunContext) -> None:
+        """Find the segment and bind its primitive (inside the envelope, adapted to the robot)."""
         self.run = run
         task = run.task
         try:
@@ -401,27 +406,51 @@ class SegmentLeaf(Node):
         self.binding = bind_segment(task, self.segment, run.objects, run.world, run.vocabulary,
                                     limits=task.limits)
         self.primitive, self.guard = self.binding.primitive, self.binding.guard
-        self._compile_conditions(run.world.observe())   # every condition resolves now, or never
         seg = self.segment
         self.timeout = seg.timeout if seg.timeout is not None else DEFAULT_SEGMENT_TIMEOUT
         self.columns = BASE_COLUMNS + run.world.trace_columns + tuple(self.binding.signals)
         self.panels = tuple(self.binding.plot_panels) + tuple(run.world.plot_panels)
 
-    def _compile_conditions(self, obs: Any) -> tuple[Check, Check | None]:
-        run, seg, b = self.run, self.segment, self.binding
-        where = f"task {run.task.task}, segment {seg.id:g}"
+    def _conditions(self) -> tuple[tuple[str, Condition], ...]:
+        seg = self.segment
+        return (("stop", seg.stop or default_stop()),) + ((("abort", seg.abort),) if seg.abort else ())
 
-        def ctx(field_name: str) -> ConditionContext:
-            return ConditionContext(obs.t, b.attractor_position, seg.threshold, run.object_poses,
-                                    obs.position, where=f"{where}, {field_name}", senses=run.world.senses,
-                                    signals=frozenset(b.signals), field=field_name)
-        try:
-            kinds = run.vocabulary.conditions
-            stop = compile_condition(seg.stop or default_stop(), ctx("stop"), kinds)
-            abort = compile_condition(seg.abort, ctx("abort"), kinds) if seg.abort else None
-        except ConditionError as exc:
-            raise PlanError(str(exc), field=exc.field, detail=exc.detail) from None
-        return stop, abort
+    def _context(self, obs: Any, field_name: str, attractor: Any, signals: frozenset[str] | None) -> ConditionContext:
+        run, seg = self.run, self.segment
+        return ConditionContext(obs.t, attractor, seg.threshold, run.object_poses, obs.position,
+                                where=f"task {run.task.task}, segment {seg.id:g}, {field_name}",
+                                senses=run.world.senses, signals=signals, field=field_name)
+
+    def _compile_conditions(self, obs: Any) -> tuple[Check, Check | None]:
+        b = self.binding
+        checks: dict[str, Check] = {}
+        for field_name, cond in self._conditions():
+            try:
+                checks[field_name] = compile_condition(
+                    cond, self._context(obs, field_name, b.attractor_position, frozenset(b.signals)),
+                    self.run.vocabulary.conditions)
+            except ConditionError as exc:
+                raise PlanError(str(exc), field=exc.field, detail=exc.detail) from None
+        return checks["stop"], checks.get("abort")
+
+    def condition_problems(self, run: RunContext) -> list[PlanError]:
+        """Every stop and abort of this segment that does not compile (for the preflight; also
+        when its primitive did not bind: then what a primitive reports is not checked)."""
+        seg = self.segment if self.segment is not None else next(
+            (s for s in run.task.segments if s.id == self.segment_id), None)
+        if seg is None or seg.object not in run.objects:
+            return []
+        self.run, self.segment = run, seg
+        b = getattr(self, "binding", None)
+        attractor = b.attractor_position if b else attractor_in_world(seg, run.objects[seg.object])[:3, 3]
+        signals = frozenset(b.signals) if b else None
+        obs, problems = run.world.observe(), []
+        for field_name, cond in self._conditions():
+            try:
+                compile_condition(cond, self._context(obs, field_name, attractor, signals), run.vocabulary.conditions)
+            except ConditionError as exc:
+                problems.append(PlanError(str(exc), field=exc.field, detail=exc.detail))
+        return problems
 
     # -- the life cycle -----------------------------------------------------------------
     def initialise(self, tick: TickState) -> None:

@@ -352,3 +352,20 @@ def test_a_run_whose_episode_cannot_be_recorded_says_how_to_record_it(kb, tmp_pa
     assert code == 2 and "already recorded" in err
     code, _, err = cli(capsys, "kb", "record", str(tmp_path))
     assert code == 2 and "not a run folder" in err
+
+
+def test_kb_validate_runs_the_preflight_and_lists_every_problem(kb, tmp_path, capsys):
+    text = (SHIPPED / "drawer_opening.yaml").read_text().replace("task: drawer_opening", "task: checked")
+    text = text.replace("case: I, gamma: 100.0", "case: I, gama: 100.0")
+    text = text.replace("abort: {force_above: {axis: norm, value: 150.0}}",
+                        "abort: {area_at_least: {object: drawer, value: 0.04}}")
+    path = tmp_path / "checked.yaml"
+    path.write_text(text)
+    code, _, err = cli(capsys, "kb", "validate", str(path))
+    assert code == 2 and "Traceback" not in err
+    lines = [line for line in err.splitlines() if "checked.yaml:" in line]
+    assert len(lines) == 2, err
+    assert any("field 'segments[0].parameters.gama'" in line and "did you mean 'gamma'" in line for line in lines)
+    assert any("field 'segments[0].abort.area_at_least'" in line and "does not sense area" in line for line in lines)
+    assert cli(capsys, "kb", "load", str(path))[0] == 2             # what fails validation does not load
+    assert "checked" not in cli(capsys, "kb", "list", "tasks")[1]

@@ -98,8 +98,8 @@ def test_all_problems_of_a_task_are_listed_together(tmp_path):
   abort: {area_at_least: {object: drawer, value: 0.04}}
 """
     errors = check(tmp_path, text)
-    assert {e.field for e in errors} == {"segments[0].parameters.gama", "segments[1].primitive"}
-    # (segment 2's abort is not compiled: its primitive is not bound; the fix comes first)
+    assert {e.field for e in errors} == {"segments[0].parameters.gama", "segments[1].primitive",
+                                         "segments[1].abort.area_at_least"}     # unbound, still compiled
 
 
 def test_a_standalone_segment_gets_its_primitive_and_parameters_checked(tmp_path):
