@@ -11,6 +11,9 @@ from typing import Any
 
 _NOTHING: Any = object()
 
+#: Most problems one SpecError's message lists (all of them stay in ``others``).
+MAX_SHOWN = 100
+
 
 def _show(value: Any, limit: int = 60) -> str:
     """A short, readable rendering of an offending value."""
@@ -24,7 +27,7 @@ class SpecError(Exception):
     ``str()`` reads ``drawer.yaml:12: field 'segments[0].threshold': expected a positive
     number, got 'abc'``. ``problem`` replaces the ``expected ..., got ...`` part when the
     message is not of that shape (e.g. an unknown key). ``others`` holds further problems
-    found in the same pass (shown after the first one).
+    found in the same pass (shown after the first one, up to ``MAX_SHOWN`` lines in all).
     """
 
     def __init__(
@@ -59,7 +62,9 @@ class SpecError(Exception):
 
     def __str__(self) -> str:
         lines = [self._first_line()]
-        lines += [o._first_line() for o in self.others]
+        lines += [o._first_line() for o in self.others[:MAX_SHOWN - 1]]
+        if len(self.others) >= MAX_SHOWN:
+            lines.append(f"... and {len(self.others) - MAX_SHOWN + 1} more problem(s) in the same file(s)")
         return "\n".join(lines)
 
     def with_others(self, others: list["SpecError"]) -> "SpecError":

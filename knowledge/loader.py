@@ -62,8 +62,17 @@ KIND_FIELDS: dict[str, tuple[str, ...]] = {
 }
 _OBJECT_ATTRS = ("pose", "mass", "load", "friction", "travel", "mesh")
 
-#: Longest file name (one path component) and path a spec may reference.
+#: Longest file name (one path component) and path a spec may reference, in UTF-8 bytes.
 MAX_NAME, MAX_PATH = 255, 1024
+_PATH_MAX = 4096           # the longest absolute path the OS opens (Linux PATH_MAX, with its NUL)
+
+
+def _is_file(doc: _Doc, p: Path_, path: Path, what: str) -> bool:
+    """``path.is_file()``, a SpecError if the OS refuses to look (a name too long, ...)."""
+    try:
+        return path.is_file()
+    except OSError as exc:
+        raise doc.err(p, f"a readable {what}", problem=f"cannot open the {what} {path}: {exc.strerror or exc}") from None
 
 
 # ----------------------------------------------------------------------------- schemas
@@ -241,6 +250,20 @@ class _Load:
     root: Path                        # references must stay below this folder ...
     allow_outside: bool = False       # ... unless the user allows otherwise
     errors: list[SpecError] = field(default_factory=list)
+    #: (id of a document, n) -> the document's lines grouped by the first n parts of their paths
+    line_index: dict[tuple[int, int], dict[Path_, list[tuple[Path_, int]]]] = field(default_factory=dict)
+
+    def lines_below(self, doc: _Doc, p: Path_) -> list[tuple[Path_, int]]:
+        """The (path, line) pairs of ``doc`` at or below ``p``; grouped once per document and
+        depth, so a task of many segments is not read once per segment."""
+        index = self.line_index.get((id(doc), len(p)))
+        if index is None:
+            index = {}
+            for k, line in doc.lines.items():
+                if len(k) >= len(p) and line is not None:
+                    index.setdefault(k[:len(p)], []).append((k, line))
+            self.line_index[(id(doc), len(p))] = index
+        return index.get(p, [])
 
     def add(self, exc: SpecError) -> None:
         self.errors.extend((exc, *exc.others))
@@ -254,10 +277,10 @@ class _Load:
             return default
 
 
-def _source_map(doc: _Doc, p: Path_) -> SourceMap:
+def _source_map(ld: _Load, doc: _Doc, p: Path_) -> SourceMap:
     """The lines of the spec at ``p`` in ``doc``, keyed by field paths relative to it."""
     n = len(p)
-    lines = {fmt_path(k[n:]): line for k, line in doc.lines.items() if k[:n] == p and line is not None}
+    lines = {fmt_path(k[n:]): line for k, line in ld.lines_below(doc, p)}
     return SourceMap(doc.path.resolve(), fmt_path(p), lines)
 
 
@@ -267,11 +290,13 @@ def _reference(ld: _Load, doc: _Doc, p: Path_, name: str, what: str) -> Path:
     bad = bad_character(name)
     if bad:
         raise doc.err(p, f"a {what} name", problem=f"the {what} name holds {bad}")
-    longest = max((len(part) for part in Path(name).parts), default=0)
-    if len(name) > MAX_PATH or longest > MAX_NAME:
+    longest = max((len(part.encode("utf-8")) for part in Path(name).parts), default=0)   # as the OS counts
+    if len(name.encode("utf-8")) > MAX_PATH or longest > MAX_NAME:
         raise doc.err(p, f"a {what} name", problem=f"the {what} name is too long ({len(name)} characters; at most "
-                                                   f"{MAX_NAME} a name and {MAX_PATH} a path)")
+                                                   f"{MAX_NAME} bytes a name and {MAX_PATH} a path, in UTF-8)")
     path = (doc.path.parent / name).resolve()
+    if len(str(path).encode("utf-8")) >= _PATH_MAX:
+        raise doc.err(p, f"a {what} name", problem=f"the {what} path is too long ({path})")
     root = ld.root.resolve()
     if not ld.allow_outside and not path.is_relative_to(root):
         raise doc.err(p, f"a {what} below the spec's folder",
@@ -297,7 +322,8 @@ def _condition(data: Any) -> Condition:
     (kind, value), = data.items()
     if kind in COMBINATORS:
         return Condition(kind, {}, tuple(_condition(c) for c in value))
-    return Condition(kind, dict(value or {}))
+    # an unknown kind is already an error of its own (a non-blocking one): its value may be anything
+    return Condition(kind, dict(value) if isinstance(value, dict) else {})
 
 
 def parse_condition(data: Any, vocabulary: ConditionVocabulary, where: str = "<condition>") -> Condition:
@@ -352,7 +378,7 @@ def _json_compatible(ld: _Load, doc: _Doc, p: Path_, value: Any) -> None:
 
 def _model_file(ld: _Load, doc: _Doc, q: Path_, modeltype: str, mf: dict) -> ModelFile:
     path = _reference(ld, doc, q + ("name",), mf["name"], "model file")
-    if not path.is_file():
+    if not _is_file(doc, q + ("name",), path, "model file"):
         raise doc.err(q + ("name",), "an existing model file",
                       problem=f"model file not found: {path} (names are relative to {doc.path.parent})")
     if modeltype in GMM_MODELTYPES and path.suffix.lower() in GMM_SUFFIXES:
@@ -389,14 +415,14 @@ def _segment(ld: _Load, doc: _Doc, p: Path_, data: dict, source: Path) -> Segmen
         timeout=float(data["timeout"]) if "timeout" in data else None,
         parameters=dict(data.get("parameters", {})),
         source=source,
-        origin=_source_map(doc, p),
+        origin=_source_map(ld, doc, p),
     )
 
 
 def _segment_file(ld: _Load, ref: _Doc, ref_path: Path_, name: str) -> SegmentSpec | None:
     """A segment referenced from a task's ``segments:`` list (None if it cannot be read)."""
     path = _reference(ld, ref, ref_path, name, "segment file")
-    if not path.is_file():
+    if not _is_file(ref, ref_path, path, "segment file"):
         raise ref.err(ref_path, "an existing segment file",
                       problem=f"segment file not found: {path} (names are relative to {ref.path.parent})")
     docs = read_docs(path)
@@ -481,7 +507,7 @@ def _task(ld: _Load, doc: _Doc, source: Path) -> TaskSpec:
         plan=plan,
         limits=limits,
         source=source,
-        origin=_source_map(doc, ()),
+        origin=_source_map(ld, doc, ()),
     )
 
 
@@ -516,7 +542,7 @@ def _object(ld: _Load, doc: _Doc, source: Path) -> ObjectSpec:
         mesh=data.get("mesh"),
         extra=extra,
         source=source,
-        origin=_source_map(doc, ()),
+        origin=_source_map(ld, doc, ()),
     )
 
 

@@ -5,14 +5,14 @@ into gigabytes ("billion laughs"), carry tags that construct other types, contro
 characters or unpaired surrogates. ``read_docs`` refuses each of these by name, with its
 line, before anything is built:
 
-* at most ``MAX_BYTES`` per file and ``MAX_DEPTH`` levels of nesting (checked on the
-  parser's events, which PyYAML produces without recursion, before the recursive composer
-  runs);
+* a regular file of at most ``MAX_BYTES``, with at most ``MAX_NODES`` YAML values and
+  ``MAX_DEPTH`` levels of nesting (checked on the parser's events, which PyYAML produces
+  without recursion; the data is built from them in the same pass, without recursion);
 * no anchors or aliases (``&name``, ``*name``) and no merge keys (``<<``): write the
   values out;
 * explicit tags only for the plain types (``!!str``, ``!!int``, ``!!float``, ``!!bool``,
-  ``!!null``, ``!!seq``, ``!!map``), and a value their tag cannot read (``!!float abc``) is
-  an error, not a crash;
+  ``!!null``, ``!!seq``, ``!!map``), each on its kind of node (``!!seq abc`` is an error),
+  and a value its tag cannot read (``!!float abc``) is an error, not a crash;
 * no control characters (but tab, newline, carriage return) and no unpaired surrogates,
   in the text or in an escaped string;
 * every number finite (``.inf``, ``.nan``, ``1e400`` are refused: no field takes them) and
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,8 @@ from .errors import SpecError
 
 MAX_BYTES = 1 << 20        # a spec file is at most 1 MiB (the PR2 ones are ~2 kB)
 MAX_DEPTH = 100            # levels of nesting (a deep plan tree needs ~40)
+MAX_NODES = 20_000         # YAML values, lists, mappings and documents (Table 2.3 has ~150): PyYAML
+                           # reads ~20,000 a second, so a file within MAX_BYTES still reads in ~1 s
 _INT_LIMIT = 2 ** 63
 
 PathKey = tuple[str | int, ...]
@@ -137,11 +140,18 @@ def _line_of(text: str, index: int) -> int:
 
 def _read_text(path: Path) -> str:
     try:
-        size = path.stat().st_size
-        if size > MAX_BYTES:
-            raise SpecError(path, None, None, "a spec file", problem=f"the file is {size:,} bytes; a spec file "
-                                                                       f"is at most {MAX_BYTES:,} bytes")
-        return path.read_text(encoding="utf-8")
+        st = path.stat()
+        if not stat.S_ISREG(st.st_mode):       # a device (/dev/zero), a FIFO, a folder: never read
+            raise SpecError(path, None, None, "a spec file", problem="not a regular file")
+        if st.st_size > MAX_BYTES:
+            raise SpecError(path, None, None, "a spec file", problem=f"the file is {st.st_size:,} bytes; a spec "
+                                                                      f"file is at most {MAX_BYTES:,} bytes")
+        with open(path, "rb") as f:
+            data = f.read(MAX_BYTES + 1)        # the file may grow after stat
+        if len(data) > MAX_BYTES:
+            raise SpecError(path, None, None, "a spec file", problem=f"the file is over {MAX_BYTES:,} bytes; a "
+                                                                      f"spec file is at most {MAX_BYTES:,} bytes")
+        return data.decode("utf-8")
     except FileNotFoundError:
         raise SpecError(path, None, None, "an existing file", problem="file not found") from None
     except UnicodeDecodeError as exc:
@@ -151,38 +161,15 @@ def _read_text(path: Path) -> str:
         raise SpecError(path, None, None, "a readable file", problem=f"cannot read: {exc}") from None
 
 
-def _check_events(path: Path, text: str, loader_cls: type) -> None:
-    """Refuse deep nesting, anchors/aliases and non-plain tags on the parser's events."""
-    depth = 0
-    for event in yaml.parse(text, Loader=loader_cls):
-        line = event.start_mark.line + 1
-        if isinstance(event, yaml.AliasEvent):
-            raise SpecError(path, line, None, "plain values", problem=f"YAML aliases (*{event.anchor}) are not "
-                                                                       "supported; write the value out")
-        if isinstance(event, yaml.NodeEvent) and event.anchor is not None:
-            raise SpecError(path, line, None, "plain values", problem=f"YAML anchors (&{event.anchor}) are not "
-                                                                       "supported; write the value out")
-        tag = getattr(event, "tag", None)
-        if tag is not None and tag not in PLAIN_TAGS and isinstance(event, yaml.NodeEvent):
-            shown = "!!" + tag[len(_TAG):] if tag.startswith(_TAG) else tag
-            raise SpecError(path, line, None, "plain values", problem=f"the YAML tag {shown} is not supported "
-                                                                       "(only !!str, !!int, !!float, !!bool, !!null)")
-        if isinstance(event, yaml.CollectionStartEvent):
-            depth += 1
-            if depth > MAX_DEPTH:
-                raise SpecError(path, line, None, f"at most {MAX_DEPTH} levels of nesting",
-                                problem=f"the file nests deeper than {MAX_DEPTH} levels")
-        elif isinstance(event, yaml.CollectionEndEvent):
-            depth -= 1
-
-
 def _scalar_value(loader: _Loader, node: yaml.ScalarNode, p: PathKey, file: Path) -> Any:
     line = node.start_mark.line + 1
     where = fmt_path(p) or None
+    tag = node.tag[len(_TAG):] if node.tag.startswith(_TAG) else node.tag
+    if node.tag in (_TAG + "seq", _TAG + "map"):   # their constructors would give an empty list or mapping
+        raise SpecError(file, line, where, f"a {tag}", problem=f"{node.value!r} is a plain value, not a {tag}")
     try:
         value = loader.construct_object(node)
     except (ValueError, KeyError, TypeError, yaml.YAMLError):
-        tag = node.tag[len(_TAG):] if node.tag.startswith(_TAG) else node.tag
         raise SpecError(file, line, where, f"a {tag}", problem=f"{node.value!r} cannot be read as a {tag}") from None
     if isinstance(value, str):
         bad = bad_character(value)
@@ -195,32 +182,136 @@ def _scalar_value(loader: _Loader, node: yaml.ScalarNode, p: PathKey, file: Path
     return value
 
 
-def _build(loader: _Loader, node: yaml.Node, p: PathKey, lines: dict[PathKey, int], file: Path) -> Any:
-    """Plain data from a composed node, recording the line of every path."""
-    if isinstance(node, yaml.ScalarNode):
-        return _scalar_value(loader, node, p, file)
-    if isinstance(node, yaml.SequenceNode):
-        out = []
-        for i, child in enumerate(node.value):
-            lines[p + (i,)] = child.start_mark.line + 1
-            out.append(_build(loader, child, p + (i,), lines, file))
+@dataclass
+class _Open:
+    """A list or mapping being built: its path, and (mappings) the key waiting for its value."""
+
+    value: list | dict
+    path: PathKey
+    key: Any = None
+    has_key: bool = False
+
+
+class _Reader:
+    """Plain data and line marks of each document, built from the parser's events in one
+    pass without recursion, refusing what a spec may not hold as soon as it is seen."""
+
+    def __init__(self, path: Path, text: str) -> None:
+        self.path = path
+        self.loader = _Loader(text)
+        self.events = 0
+
+    def docs(self) -> list[Doc]:
+        out: list[Doc] = []
+        loader = self.loader
+        try:
+            loader.get_event()                                    # StreamStart
+            while not loader.check_event(yaml.StreamEndEvent):
+                self._next()                                      # DocumentStart
+                lines: dict[PathKey, int] = {}
+                data = self._document(lines)
+                self._next()                                      # DocumentEnd
+                if data is not None:
+                    out.append(Doc(self.path, data, lines, len(out)))
+        finally:
+            loader.dispose()
         return out
-    result: dict[Any, Any] = {}
-    for knode, vnode in node.value:
-        line = knode.start_mark.line + 1
-        if knode.tag == _TAG + "merge":
-            raise SpecError(file, line, fmt_path(p) or None, "plain keys",
-                            problem="YAML merge keys (<<) are not supported; write the keys out")
-        if not isinstance(knode, yaml.ScalarNode):
-            raise SpecError(file, line, fmt_path(p) or None, "a plain key",
-                            problem="a mapping key must be a plain value, not a list or mapping")
-        key = _scalar_value(loader, knode, p, file)
-        if key in result:
-            raise SpecError(file, line, fmt_path(p + (key,)), "each key once",
-                            problem=f"duplicate key {key!r} (first at line {lines[p + (key,)]})")
-        lines[p + (key,)] = line
-        result[key] = _build(loader, vnode, p + (key,), lines, file)
-    return result
+
+    def _next(self) -> yaml.Event:
+        self.events += 1
+        if self.events > MAX_NODES:
+            event = self.loader.peek_event()
+            raise SpecError(self.path, event.start_mark.line + 1, None, f"at most {MAX_NODES:,} YAML values",
+                            problem=f"the file holds more than {MAX_NODES:,} YAML values, lists, mappings and "
+                                    "documents; a spec is far smaller (put large data in a model file)")
+        return self.loader.get_event()
+
+    def _refuse(self, event: yaml.Event, p: PathKey) -> None:
+        """Aliases, anchors, tags other than the plain ones, a tag of another kind of node."""
+        line, where = event.start_mark.line + 1, fmt_path(p) or None
+        if isinstance(event, yaml.AliasEvent):
+            raise SpecError(self.path, line, where, "plain values",
+                            problem=f"YAML aliases (*{event.anchor}) are not supported; write the value out")
+        if event.anchor is not None:
+            raise SpecError(self.path, line, where, "plain values",
+                            problem=f"YAML anchors (&{event.anchor}) are not supported; write the value out")
+        tag = event.tag
+        if tag is None or tag == "!":
+            return
+        shown = "!!" + tag[len(_TAG):] if tag.startswith(_TAG) else tag
+        if tag not in PLAIN_TAGS:
+            raise SpecError(self.path, line, where, "plain values", problem=f"the YAML tag {shown} is not supported "
+                                                                            "(only !!str, !!int, !!float, !!bool, !!null)")
+        kind = (_TAG + "seq" if isinstance(event, yaml.SequenceStartEvent) else
+                _TAG + "map" if isinstance(event, yaml.MappingStartEvent) else None)
+        if kind is not None and tag != kind:
+            raise SpecError(self.path, line, where, "plain values",
+                            problem=f"the YAML tag {shown} is on a {'list' if kind.endswith('seq') else 'mapping'}")
+
+    def _scalar(self, event: yaml.ScalarEvent, p: PathKey) -> Any:
+        tag = event.tag
+        if tag is None or tag == "!":
+            tag = self.loader.resolve(yaml.ScalarNode, event.value, event.implicit)
+        node = yaml.ScalarNode(tag, event.value, event.start_mark, event.end_mark, style=event.style)
+        return _scalar_value(self.loader, node, p, self.path), tag
+
+    def _document(self, lines: dict[PathKey, int]) -> Any:
+        """The plain data of one document (None if it is empty)."""
+        stack: list[_Open] = []
+        root: Any = None
+        while True:
+            event = self._next()
+            top = stack[-1] if stack else None
+            if isinstance(event, yaml.CollectionEndEvent):
+                done = stack.pop()
+                if not stack:
+                    return done.value
+                continue
+            line = event.start_mark.line + 1
+            # where this node goes: a list item, a mapping key, a mapping value, the root
+            if top is None:
+                p: PathKey = ()
+                lines[()] = line
+            elif isinstance(top.value, list):
+                p = top.path + (len(top.value),)
+                lines[p] = line
+            elif not top.has_key:                              # a key
+                p = top.path
+                self._refuse(event, p)
+                if not isinstance(event, yaml.ScalarEvent):
+                    raise SpecError(self.path, line, fmt_path(p) or None, "a plain key",
+                                    problem="a mapping key must be a plain value, not a list or mapping")
+                key, tag = self._scalar(event, p)
+                if tag == _TAG + "merge":
+                    raise SpecError(self.path, line, fmt_path(p) or None, "plain keys",
+                                    problem="YAML merge keys (<<) are not supported; write the keys out")
+                if key in top.value:
+                    raise SpecError(self.path, line, fmt_path(p + (key,)), "each key once",
+                                    problem=f"duplicate key {key!r} (first at line {lines[p + (key,)]})")
+                lines[p + (key,)] = line
+                top.key, top.has_key = key, True
+                continue
+            else:                                              # the value of top.key
+                p = top.path + (top.key,)
+            self._refuse(event, p)
+            if isinstance(event, yaml.ScalarEvent):
+                value, _ = self._scalar(event, p)
+            else:
+                value = [] if isinstance(event, yaml.SequenceStartEvent) else {}
+                if len(stack) >= MAX_DEPTH:
+                    raise SpecError(self.path, line, None, f"at most {MAX_DEPTH} levels of nesting",
+                                    problem=f"the file nests deeper than {MAX_DEPTH} levels")
+            if top is None:
+                root = value
+            elif isinstance(top.value, list):
+                top.value.append(value)
+            else:
+                top.value[top.key] = value
+                top.has_key = False
+            if isinstance(event, yaml.CollectionStartEvent):
+                stack.append(_Open(value, p))
+            elif top is None:
+                return root
 
 
 def read_docs(path: Path) -> list[Doc]:
@@ -230,19 +321,8 @@ def read_docs(path: Path) -> list[Doc]:
     if bad:
         index = _BAD_CHAR.search(text).start()
         raise SpecError(path, _line_of(text, index), None, "text", problem=f"the file holds {bad}")
-    docs: list[Doc] = []
     try:
-        _check_events(path, text, _Loader)
-        loader = _Loader(text)
-        try:
-            while loader.check_node():
-                node = loader.get_node()
-                lines: dict[PathKey, int] = {(): node.start_mark.line + 1}
-                data = _build(loader, node, (), lines, path)
-                if data is not None:
-                    docs.append(Doc(path, data, lines, len(docs)))
-        finally:
-            loader.dispose()
+        docs = _Reader(path, text).docs()
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
