@@ -11,6 +11,7 @@ Layout, whitespace and blank lines free::
 from __future__ import annotations
 
 import math
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +19,8 @@ import numpy as np
 
 from .errors import SpecError
 
+#: Largest model file read (the PR2 files are ~10 kB).
+MAX_BYTES = 8 << 20
 #: |sum(priors) - 1| allowed (the files are written with 6 decimals).
 PRIOR_SUM_TOL = 1e-3
 #: Covariance symmetry / positive semi-definiteness tolerances, relative to the largest
@@ -70,10 +73,18 @@ def read_lasa_gmm(path: str | Path) -> GaussianMixtureFile:
     """Read a LASA-layout GMM file; raise SpecError naming the file and what is wrong."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
+        st = path.stat()
+        if not stat.S_ISREG(st.st_mode):      # a device (/dev/zero), a FIFO, a folder: never read
+            raise SpecError(path, None, None, "a GMM file", problem="not a regular file")
+        with open(path, "rb") as f:
+            data = f.read(MAX_BYTES + 1)
+        if len(data) > MAX_BYTES:
+            raise SpecError(path, None, None, "a GMM file", problem=f"the file is over {MAX_BYTES:,} bytes; a GMM "
+                                                                     f"file is at most {MAX_BYTES:,} bytes")
+        text = data.decode("utf-8", errors="strict")
     except FileNotFoundError:
         raise SpecError(path, None, None, "an existing GMM file", problem="file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError) as exc:      # ValueError: a NUL in the name
         raise SpecError(path, None, None, "a readable text file", problem=f"cannot read: {exc}") from None
     toks = _tokens(text)
     if len(toks) < 2:
@@ -133,16 +144,25 @@ def check_gmm(gmm: GaussianMixtureFile) -> tuple[str, int | None] | None:
         cov = gmm.covariances[c]
         start = k + d * k + c * d * d
         scale = float(np.max(np.abs(cov))) if cov.size else 0.0
-        asym = np.abs(cov - cov.T)
-        if float(asym.max()) > SYM_ATOL + SYM_RTOL * scale:
+        if scale == 0.0:
+            continue
+        # the checks on cov / scale, the tolerances divided by scale: no sum overflows near 1e308
+        unit = cov / scale
+        asym = np.abs(unit - unit.T)
+        if float(asym.max()) > SYM_ATOL / scale + SYM_RTOL:
             r, col = np.unravel_index(int(np.argmax(asym)), asym.shape)
             return (f"covariance {c} is not symmetric: [{r}][{col}]={cov[r, col]} but"
                     f" [{col}][{r}]={cov[col, r]}", start + int(r) * d + int(col))
-        eig = np.linalg.eigvalsh(0.5 * (cov + cov.T))
-        tol = PSD_ATOL_PER_DIM * d + PSD_RTOL * float(np.max(np.abs(eig)))
+        try:
+            eig = np.linalg.eigvalsh(0.5 * (unit + unit.T))
+        except np.linalg.LinAlgError:
+            return f"covariance {c} has no eigenvalues (the eigenvalue solver does not converge)", start
+        tol = PSD_ATOL_PER_DIM * d / scale + PSD_RTOL * float(np.max(np.abs(eig)))
         if float(eig.min()) < -tol:
+            with np.errstate(over="ignore"):
+                smallest = float(eig.min()) * scale
             return (f"covariance {c} is not positive semi-definite (smallest eigenvalue"
-                    f" {eig.min():.3g})", start)
+                    f" {smallest:.3g})", start)
     return None
 
 
