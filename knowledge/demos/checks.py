@@ -113,7 +113,7 @@ def _matrix(value: Any, shape: tuple[int, int], file: str | Path | None, where: 
             key: str) -> np.ndarray:
     try:
         m = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError, RecursionError):
         m = np.zeros(0)
     if m.shape != shape or not np.isfinite(m).all():
         raise _meta_err(file, where, key, f"expected a {shape[0]}x{shape[1]} matrix of finite"
@@ -161,7 +161,13 @@ def _check_camera(cam: Any, file: str | Path | None, where: str) -> None:
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    """A finite int or float (not a bool; not an int too large for a float)."""
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:          # an int beyond 1.8e308 (JSON has no limit)
+        return False
 
 
 def _did_you_mean(word: str, known: Sequence[str]) -> str:

@@ -27,6 +27,12 @@ from .format import (
 from .tables import _format_rows, _numbers, _read_table, _read_text, _table_err
 from .units import _DIMENSION, _UNITS, _unit_key
 
+#: Most pixels of an image read (4096 x 4096; the top camera's are 640 x 480): a small PNG can
+#: claim a size that would take gigabytes to decode.
+MAX_IMAGE_PIXELS = 4096 * 4096
+#: Most levels of objects and lists in metadata.json.
+MAX_JSON_DEPTH = 100
+
 
 # ----------------------------------------------------------------------------- write
 
@@ -169,16 +175,53 @@ def _write_png(path: Path, pixels: np.ndarray) -> None:
 
 # ----------------------------------------------------------------------------- read
 
+def _depth(value: Any) -> int:
+    """How many levels of lists and objects ``value`` nests (without recursion)."""
+    deepest, stack = 0, [(value, 0)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (dict, list)):
+            d += 1
+            deepest = max(deepest, d)
+            stack.extend((c, d) for c in (v.values() if isinstance(v, dict) else v))
+    return deepest
+
+
+def _png_size(path: Path) -> tuple[int, int] | None:
+    """(width, height) from a PNG's header, None if it does not start like a PNG."""
+    with open(path, "rb") as f:
+        head = f.read(24)
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        return None
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
 def _read_png(path: Path) -> np.ndarray:
+    import warnings
+
     from PIL import Image, UnidentifiedImageError
     try:
-        with Image.open(path) as im:
+        size = _png_size(path)
+        if size is not None and size[0] * size[1] > MAX_IMAGE_PIXELS:
+            raise DemonstrationError(path, f"the image is {size[0]} x {size[1]} pixels; at most"
+                                     f" {MAX_IMAGE_PIXELS:,} pixels are read", hint="a top-camera image is"
+                                     f" 640 x 480: replace the file, or remove its entry from {METADATA}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            im_file = Image.open(path)          # reads the header only
+        with im_file as im:
+            if im.width * im.height > MAX_IMAGE_PIXELS:     # not a PNG header we could read above
+                raise DemonstrationError(path, f"the image is {im.width} x {im.height} pixels; at most"
+                                         f" {MAX_IMAGE_PIXELS:,} pixels are read")
             im.load()
             if im.mode not in ("L", "RGB", "RGBA"):
                 im = im.convert("RGBA" if "A" in im.mode or "transparency" in im.info else
                                 "L" if im.mode in ("1", "I;16", "I", "F") else "RGB")
             return np.asarray(im, dtype=np.uint8).copy()
-    except (OSError, UnidentifiedImageError, ValueError) as exc:
+    except DemonstrationError:
+        raise
+    except (OSError, UnidentifiedImageError, ValueError, Image.DecompressionBombError,
+            Image.DecompressionBombWarning) as exc:
         raise DemonstrationError(path, f"not a readable PNG image: {exc}",
                                  hint="replace the file, or remove its entry from"
                                  f" {METADATA}") from None
@@ -202,6 +245,14 @@ def _load_metadata(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
         data = json.loads(_read_text(path, METADATA), parse_constant=no_constants)
     except json.JSONDecodeError as exc:
         raise DemonstrationError(path, f"not valid JSON: {exc.msg}", line=exc.lineno) from None
+    except ValueError as exc:      # e.g. an integer of more than 4300 digits
+        raise DemonstrationError(path, f"not valid JSON: {exc}") from None
+    except RecursionError:
+        raise DemonstrationError(path, f"not valid JSON: it nests deeper than {MAX_JSON_DEPTH} levels") from None
+    depth = _depth(data)
+    if depth > MAX_JSON_DEPTH:
+        raise DemonstrationError(path, f"nests {depth} levels deep; at most {MAX_JSON_DEPTH}",
+                                 hint="metadata is a few levels of objects and lists")
     if not isinstance(data, dict):
         raise DemonstrationError(path, "expected a JSON object at the top level")
     where = str(path)

@@ -4,6 +4,7 @@ into numbers with errors that point at the line and column, and written back exa
 from __future__ import annotations
 
 import csv
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,6 +13,9 @@ from typing import Any
 import numpy as np
 
 from .format import DemonstrationError
+
+
+_LINE_END = re.compile(r"\r\n|\r|\n")
 
 
 @dataclass
@@ -27,16 +31,27 @@ class _Table:
     _rows: list[list[str]] | None = None
 
     def rows(self) -> list[list[str]]:
-        """Every data line's cells, stripped (parsed with the csv module, once)."""
+        """Every data line's cells, stripped (each line parsed on its own with the csv module,
+        once: a quote never joins two lines)."""
         if self._rows is None:
-            self._rows = [[c.strip() for c in cells] for cells in
-                          csv.reader(self.body, delimiter=self.delim)]
+            self._rows = [[c.strip() for c in _cells(s, self.delim, self.path, n)]
+                          for s, n in zip(self.body, self.lines)]
         return self._rows
 
     def cell(self, i: int, j: int) -> str:
         """Row i, column j, as written."""
         return self.rows()[i][j] if self._rows is not None else \
-            next(csv.reader([self.body[i]], delimiter=self.delim))[j].strip()
+            _cells(self.body[i], self.delim, self.path, self.lines[i])[j].strip()
+
+
+def _cells(line: str, delim: str, path: Path, line_no: int) -> list[str]:
+    """The cells of one line (csv quoting); a line the csv module refuses is an error at it."""
+    try:
+        return next(csv.reader([line], delimiter=delim), [])
+    except csv.Error as exc:
+        raise DemonstrationError(path, f"cannot be split into cells: {exc}", line=line_no,
+                                 hint="write one value per cell, separated by the delimiter,"
+                                 " without quotes") from None
 
 
 def _read_text(path: Path, what: str) -> str:
@@ -58,16 +73,16 @@ def _read_table(path: Path, what: str, example: str) -> _Table:
     the header's first of ``,`` ``;`` tab; later blank and ``#`` lines are skipped. A row
     with another number of cells than the header is an error."""
     text = _read_text(path, what)
-    lines = text.split("\n")
+    lines = _LINE_END.split(text)            # \n, \r\n, or a lone \r (old Mac files)
     keep = [i for i, s in enumerate(lines) if s.strip() and not s.lstrip().startswith("#")]
     if not keep:
         raise DemonstrationError(path, "the file is empty", hint=f"expected a header line"
                                  f" naming the columns (e.g. '{example}') and one row per sample")
     start = keep[0]
-    head = lines[start].rstrip("\r")
+    head = lines[start]
     delim = next((d for d in (",", ";", "\t") if d in head), ",")
-    header = [c.strip() for c in next(csv.reader([head], delimiter=delim))]
-    body = [lines[i].rstrip("\r") for i in keep[1:]]
+    header = [c.strip() for c in _cells(head, delim, path, start + 1)]
+    body = [lines[i] for i in keep[1:]]
     table = _Table(path, header, start + 1, delim, body, [i + 1 for i in keep[1:]])
     if not body:
         raise DemonstrationError(path, "no data rows after the header", line=start + 1,
@@ -75,7 +90,7 @@ def _read_table(path: Path, what: str, example: str) -> _Table:
     n = len(header) - 1
     for i, s in enumerate(body):
         if s.count(delim) != n or '"' in s:        # maybe ragged: ask the csv module
-            cells = next(csv.reader([s], delimiter=delim))
+            cells = _cells(s, delim, path, table.lines[i])
             if len(cells) != len(header):
                 raise DemonstrationError(path, f"{len(cells)} cells, but the header (line"
                                          f" {start + 1}) names {len(header)} columns",
@@ -88,8 +103,12 @@ def _numbers(table: _Table, cols: Sequence[int]) -> list[np.ndarray]:
     """Columns ``cols`` as floats; a non-numeric, empty or non-finite cell is an error at
     its line (the first in file order)."""
     try:   # fast path (numpy's parser); on any trouble, find the culprit cell by cell
+        if any('"' in s for s in table.body):    # numpy lets a quote run on into the next line
+            raise ValueError("quoted cells")
         arr = np.loadtxt(table.body, delimiter=table.delim, usecols=list(cols), ndmin=2,
-                         dtype=float, comments=None, quotechar='"')
+                         dtype=float, comments=None)
+        if arr.shape[0] != len(table.body):
+            raise ValueError("rows lost")
         values = [arr[:, k] for k in range(len(cols))]
     except ValueError:
         values = [_numbers_slow(table, j) for j in cols]
