@@ -26,14 +26,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import urllib.parse
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from datetime import datetime, timezone
 from difflib import get_close_matches
 from itertools import groupby
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 import pyoxigraph as ox
@@ -45,7 +44,15 @@ from .backends import (  # noqa: F401 - re-exported: the store's public API
     SparqlEndpointBackend,
 )
 from .errors import KnowledgeError, SpecError
+from .lifecycle import (  # noqa: F401 - LIFECYCLE_GRAPH, the reports re-exported
+    LIFECYCLE_GRAPH, SHIPPED_ROOT, Document, Entry, LoadReport, Removal, ShippedSync, StoreState, UpdateReport,
+    Write, content_hash, displaced_graphs, forget_removals, graph_sets, is_below, no_longer_shipped,
+    previous_graphs, rdflib_graph, resolve_name, set_shipped_hash, shipped_path, shipped_relative,
+    shipped_status, shipped_tree_hash, spec_label, undone_error,
+)
 from .loader import LoadedFile, load_file
+from .location import default_location, endpoint_url, open_backend  # noqa: F401 - re-exported
+from . import rdf
 from .rdf import (  # noqa: F401 - SHIPPED_DIR re-exported
     KB, KX, ONTOLOGY_FILE, ONTOLOGY_GRAPH, SHIPPED_DIR, SHIPPED_GRAPHS, SOMA, file_graph_iri, name_of,
     object_from_rdf, object_iri, path_of_file_graph, segment_from_rdf, source_graph_iri, spec_iri,
@@ -59,10 +66,6 @@ from .sparql import (  # noqa: F401 - re-exported
 
 _EXPORT_PREFIXES = dict(Q.PREFIXES)
 
-#: What the store remembers of its lifecycle: the hash of the shipped files it last took
-#: (``SHIPPED_ROOT kx:contentHash``) and the specs the user removed (``<spec> kx:removedAt``).
-LIFECYCLE_GRAPH = URIRef(f"{KB}graph/lifecycle")
-SHIPPED_ROOT = URIRef(SHIPPED_GRAPHS)
 _RESERVED_GRAPHS = (ONTOLOGY_GRAPH, LIFECYCLE_GRAPH)
 
 #: ``preflight(specs, lookup_object) -> errors``: checks a batch of specs before anything is
@@ -74,157 +77,6 @@ Preflight = Callable[[list[Spec], ObjectLookup], list[SpecError]]
 #: to that file); ``keep`` - as skip, and a graph whose file is gone counts as the user's too
 #: (only a shipped file's graph that is no longer shipped is replaced): the automatic refresh.
 CONFLICT_MODES = ("error", "skip", "keep")
-
-
-# ----------------------------------------------------------------------------- locations
-
-URL_SCHEMES = ("http", "https")
-_SCHEME = re.compile(r"([A-Za-z][A-Za-z0-9+.\-]+):(//)?")
-_LOCATION_HINT = ("--kb / KNOWEXEC_KB take a folder (the embedded store), :memory:, or a SPARQL 1.1"
-                  " endpoint's URL such as http://127.0.0.1:7878")
-
-
-def endpoint_url(location: str) -> str | None:
-    """The SPARQL endpoint URL ``location`` names (scheme in lower case), or None if it is a
-    path. A URL of another scheme or a malformed one is a KnowledgeError."""
-    m = _SCHEME.match(location)
-    if m is None or (m.group(2) is None and m.group(1).lower() not in URL_SCHEMES):
-        return None                          # a path (names with a colon, C:\..., ...)
-    scheme = m.group(1).lower()
-    if scheme not in URL_SCHEMES:
-        raise KnowledgeError(
-            f"the knowledge base location {location!r} is a URL of the scheme {scheme!r}; knowexec reaches SPARQL"
-            f" endpoints over {' or '.join(s + '://' for s in URL_SCHEMES)} only", hint=_LOCATION_HINT)
-    return _checked_url(location, scheme)
-
-
-def _checked_url(location: str, scheme: str) -> str:
-    def bad(why: str) -> KnowledgeError:
-        return KnowledgeError(f"the knowledge base location {location!r} is not a valid URL: {why}",
-                              hint=_LOCATION_HINT)
-    if any(c.isspace() or not c.isprintable() for c in location):
-        raise bad("it holds spaces or control characters")
-    try:
-        parts = urllib.parse.urlsplit(location)
-        parts.port                            # noqa: B018 - raises for a port that is no number
-    except ValueError as exc:
-        raise bad(str(exc)) from None
-    if not parts.hostname:
-        raise bad("it names no host (e.g. http://127.0.0.1:7878)")
-    return urllib.parse.urlunsplit((scheme, parts.netloc, parts.path, parts.query, parts.fragment))
-
-
-def default_location() -> str | Path:
-    """``KNOWEXEC_KB`` if set, else the user data folder ``<user_data_dir>/knowexec/kb``."""
-    env = os.environ.get("KNOWEXEC_KB")
-    if env:
-        return env
-    import platformdirs
-    return Path(platformdirs.user_data_dir("knowexec")) / "kb"
-
-
-def _open_backend(text: str, lock_wait: float, if_locked: str) -> tuple[Backend, str]:
-    if text == ":memory:":
-        return OxigraphBackend(None), text
-    if not text.strip():
-        raise KnowledgeError("the knowledge base location is empty", hint=_LOCATION_HINT)
-    url = endpoint_url(text)
-    if url is not None:
-        return SparqlEndpointBackend(url), url
-    path = Path(text).expanduser()
-    return OxigraphBackend(path, lock_wait=lock_wait, if_locked=if_locked), str(path)
-
-
-# ----------------------------------------------------------------------------- reports
-
-@dataclass(frozen=True)
-class LoadReport:
-    """What loading (or validating) one source file did."""
-
-    path: Path                       # the source file (absolute)
-    graph: URIRef                    # its named graph
-    tasks: tuple[str, ...]
-    segments: tuple[float, ...]      # ids of segments loaded on their own (not in a task)
-    objects: tuple[str, ...]
-    files: tuple[Path, ...]          # every spec file read (the file, then referenced segment files)
-    model_files: tuple[Path, ...]
-    triples: int
-    replaced: bool                   # the file's graph existed before (under this or an older name)
-    stale_dropped: tuple[URIRef, ...] = ()   # graphs of moved/deleted files that defined the same names
-    written: bool = True             # False for validate()
-    kept: tuple[str, ...] = ()       # specs of the file left to the other file that defines them
-
-    def __str__(self) -> str:
-        parts = []
-        if self.tasks:
-            parts.append("task " + ", ".join(self.tasks))
-        if self.segments:
-            parts.append("segment " + ", ".join(str(s) for s in self.segments))
-        if self.objects:
-            parts.append("object " + ", ".join(self.objects))
-        kept = f"left to the files that define them: {', '.join(self.kept)}" if self.kept else ""
-        if self.written and not parts:
-            return f"skipped {self.path}: {kept or 'nothing to load'}"
-        verb = ("reloaded" if self.replaced else "loaded") if self.written else "valid"
-        extra = f", {len(self.files) - 1} segment file(s)" if len(self.files) > 1 else ""
-        kept = f"; {kept}" if kept else ""
-        return (f"{verb} {self.path}: {'; '.join(parts) or 'nothing'} ({self.triples} triples,"
-                f" {len(self.model_files)} model file(s){extra}){kept}")
-
-
-@dataclass(frozen=True)
-class ShippedSync:
-    """What ``ensure_shipped`` did. Paths are relative to ``knowledge/shipped/``."""
-
-    first: bool = False                      # the store held no shipped spec: it got them all
-    refreshed: tuple[str, ...] = ()          # files reloaded because they changed or are new
-    kept: tuple[str, ...] = ()               # changed files whose specs the user edited or defines
-    dropped: tuple[str, ...] = ()            # graphs of files that are no longer shipped
-    reports: tuple[LoadReport, ...] = ()
-
-    def message(self) -> str | None:
-        """One line for the user, or None when there is nothing to say."""
-        if self.first:
-            return None
-        parts = []
-        if self.refreshed:
-            parts.append(f"refreshed {len(self.refreshed)} shipped spec file(s) that changed: "
-                         + ", ".join(self.refreshed))
-        if self.dropped:
-            parts.append(f"dropped {len(self.dropped)} that are no longer shipped: " + ", ".join(self.dropped))
-        if self.kept:
-            parts.append(f"kept your version of {len(self.kept)} changed shipped file(s): " + ", ".join(self.kept)
-                         + " (`knowexec kb load --shipped` takes the shipped ones)")
-        return "knowexec: " + "; ".join(parts) if parts else None
-
-
-@dataclass(frozen=True)
-class Removal:
-    """One spec ``remove`` takes out (or would, on a dry run)."""
-
-    kind: str                        # task | object | segment | graph (a graph holding no spec)
-    name: str                        # a segment's is FILE#ID
-    triples: int
-    graph: URIRef
-    source: str | None
-    graph_dropped: bool              # nothing else was left in its graph, so it went whole
-
-
-@dataclass(frozen=True)
-class UpdateReport:
-    """What a checked SPARQL update changed."""
-
-    graphs: tuple[GraphName, ...]
-    added: int
-    removed: int
-    checked: int                     # specs read back afterwards
-
-    def __str__(self) -> str:
-        if not self.graphs:
-            return "the update changed nothing"
-        names = ", ".join("the default graph" if g is None else f"<{g}>" for g in self.graphs)
-        return (f"updated {len(self.graphs)} graph(s) ({self.added} triple(s) added, {self.removed} removed):"
-                f" {names}; all {self.checked} spec(s) read back")
 
 
 # ----------------------------------------------------------------------------- small helpers
@@ -309,256 +161,6 @@ def ontology_graph(vocabulary: ConditionVocabulary) -> Graph:
     return g
 
 
-def content_hash(ld: LoadedFile) -> str:
-    """sha256 of every file a load read (the spec file, its segment files, its model files)."""
-    h = hashlib.sha256()
-    for f in ld.files + ld.model_files:
-        try:
-            h.update(Path(f).read_bytes())
-        except OSError:
-            pass
-    return h.hexdigest()
-
-
-def shipped_tree_hash(root: Path | None = None) -> str:
-    """One sha256 over every file below the shipped root (names and contents): if it is the
-    one the store took last, no shipped file changed."""
-    root = SHIPPED_DIR if root is None else root
-    h = hashlib.sha256()
-    files = sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
-    for f in files:
-        h.update(f.relative_to(root).as_posix().encode("utf-8") + b"\0")
-        h.update(hashlib.sha256(f.read_bytes()).digest())
-    return h.hexdigest()
-
-
-def _shipped_relative(graph: URIRef, source: str | None) -> PurePosixPath | None:
-    """The path below ``knowledge/shipped/`` of a graph loaded from a shipped file - of this
-    installation, or of another clone (an old store's file URI) - else None."""
-    if str(graph).startswith(SHIPPED_GRAPHS):
-        return PurePosixPath(urllib.parse.unquote(str(graph)[len(SHIPPED_GRAPHS):]))
-    parts = Path(source).parts if source else ()
-    for i in range(len(parts) - 2, 0, -1):
-        if parts[i - 1:i + 1] == ("knowledge", "shipped"):
-            return PurePosixPath(*parts[i + 1:])
-    return None
-
-
-def _rel(path: Path) -> str:
-    return path.relative_to(SHIPPED_DIR.resolve()).as_posix()
-
-
-def _is_shipped(path: Path) -> bool:
-    return path.is_relative_to(SHIPPED_DIR.resolve())
-
-
-def _spec_label(spec: Spec) -> str:
-    if isinstance(spec, TaskSpec):
-        return f"task {spec.task!r}"
-    if isinstance(spec, ObjectSpec):
-        return f"object {spec.object!r}"
-    return f"segment {spec.id:g}"
-
-
-def _below(subject: Term, iri: URIRef) -> bool:
-    s = str(subject)
-    return s == str(iri) or s.startswith(f"{iri}/")
-
-
-def _graph_sets(nquads: str) -> dict[GraphName, set[ox.Triple]]:
-    """The store's triples per graph (DEFAULT_GRAPH for the default graph)."""
-    out: dict[GraphName, set[ox.Triple]] = {}
-    for q in ox.parse(nquads.encode("utf-8"), format=ox.RdfFormat.N_QUADS):
-        key = URIRef(q.graph_name.value) if isinstance(q.graph_name, ox.NamedNode) else DEFAULT_GRAPH
-        out.setdefault(key, set()).add(q.triple)
-    return out
-
-
-def _rdflib_graph(triples: Iterable[ox.Triple]) -> Graph:
-    g = Graph()
-    for t in triples:
-        g.add((_from_ox(t.subject), _from_ox(t.predicate), _from_ox(t.object)))
-    return g
-
-
-@dataclass(frozen=True)
-class _Document:
-    """A loaded spec file's graph, as the store describes it."""
-
-    source: str | None
-    hash: str | None
-    edited: bool
-
-
-@dataclass(frozen=True)
-class _Entry:
-    """A top-level spec in the store: a task, an object or a segment loaded on its own."""
-
-    iri: URIRef
-    kind: str
-    name: str
-    graph: URIRef
-    source: str | None
-    segment_id: float | None = None
-
-
-@dataclass
-class _Write:
-    """One file's graph, ready to write (``ld.specs`` empty: nothing of it is written)."""
-
-    ld: LoadedFile
-    graph: URIRef
-    triples: Graph
-    drop: tuple[URIRef, ...]         # the graphs it replaces: its own (older names), stale ones
-    stale: tuple[URIRef, ...]
-    replaced: bool
-    kept: tuple[str, ...]            # specs left to the file that defines them
-    withheld: tuple[str, ...]        # specs the user removed (an automatic refresh skips them)
-
-
-@dataclass
-class _StoreState:
-    """What a load plans against: who defines each task and object, the loaded files, the
-    lifecycle graph (removed specs)."""
-
-    owners: dict[URIRef, list[tuple[URIRef, str | None]]]
-    documents: dict[URIRef, _Document]
-    lifecycle: Graph
-
-    @property
-    def removed(self) -> set[URIRef]:
-        return {s for s in self.lifecycle.subjects(KX.removedAt, None) if isinstance(s, URIRef)}
-
-
-def _previous_graphs(path: Path, documents: Mapping[URIRef, _Document]) -> set[URIRef]:
-    """The graphs holding what ``path`` loaded before: its graph under today's name or an
-    old store's file URI, any graph whose source is it, and for a shipped file the graphs of
-    the same shipped file of another installation."""
-    names = {source_graph_iri(path), file_graph_iri(path)}
-    found = {g for g, d in documents.items() if g in names or d.source == str(path)}
-    if _is_shipped(path):
-        rel = PurePosixPath(_rel(path))
-        found |= {g for g, d in documents.items() if _shipped_relative(g, d.source) == rel}
-    return found
-
-
-def _no_longer_shipped(graph: URIRef, source: str | None) -> bool:
-    rel = _shipped_relative(graph, source)
-    return rel is not None and not (SHIPPED_DIR / rel).is_file()
-
-
-def _stale(graph: URIRef, source: str | None) -> bool:
-    """Was the graph loaded from a file that no longer exists?"""
-    file = Path(source) if source else path_of_file_graph(graph)
-    return file is not None and not file.exists()
-
-
-def _displaced(spec: Spec, path: Path, others: list[tuple[URIRef, str | None]], replacing: set[URIRef],
-               mode: str) -> list[URIRef] | None:
-    """The graphs (other than its file's) defining ``spec`` that loading it replaces, or None
-    if it is left to them; a KnowledgeError if ``mode`` makes that conflict an error.
-    ``replacing``: graphs the batch rewrites anyway."""
-    actions = ["replace" if g in replacing else _conflict_action(g, src, mode) for g, src in others]
-    if "error" in actions:
-        g, src = others[actions.index("error")]
-        raise KnowledgeError(
-            f"{_spec_label(spec)} in {path} is already defined by {src or g} in the knowledge base",
-            hint=f"rename it, or take the other one out first: `knowexec kb remove {_removal_name(spec)}`")
-    if "keep" in actions:
-        return None
-    return [g for (g, _), a in zip(others, actions) if a == "replace" and g not in replacing]
-
-
-def _conflict_action(graph: URIRef, source: str | None, mode: str) -> str:
-    """``replace`` the other graph's spec, ``keep`` it (skip ours) or ``error``."""
-    if mode == "keep":
-        return "replace" if _no_longer_shipped(graph, source) else "keep"
-    if _stale(graph, source):
-        return "replace"
-    return "keep" if mode == "skip" else "error"
-
-
-def _removal_name(spec: Spec) -> str:
-    """How ``kb remove`` names a task or an object."""
-    return spec.task if isinstance(spec, TaskSpec) else spec.object if isinstance(spec, ObjectSpec) \
-        else f"segment:{spec.id:g}"
-
-
-def _forget_removals(lifecycle: Graph, specs: Iterable[URIRef]) -> bool:
-    """Forget that the user removed ``specs`` (they are written again); True if any was."""
-    found = [s for s in specs if (s, KX.removedAt, None) in lifecycle]
-    for s in found:
-        lifecycle.remove((s, KX.removedAt, None))
-    return bool(found)
-
-
-def _set_shipped_hash(lifecycle: Graph, tree_hash: str) -> None:
-    lifecycle.set((SHIPPED_ROOT, KX.contentHash, Literal(tree_hash)))
-
-
-def _shipped_status(ld: LoadedFile, documents: Mapping[URIRef, _Document]) -> str:
-    """A shipped file against the store: ``new``, ``changed``, ``edited`` (changed, but a
-    SPARQL update edited the store's copy: the user's now), ``renamed`` (the same content
-    under an old graph name) or ``same``."""
-    previous = _previous_graphs(ld.path, documents)
-    if not previous:
-        return "new"
-    if any(documents[g].hash != content_hash(ld) for g in previous):
-        return "edited" if any(documents[g].edited for g in previous) else "changed"
-    return "same" if previous == {source_graph_iri(ld.path)} else "renamed"
-
-
-def _undone(problem: str, hint: str | None) -> KnowledgeError:
-    return KnowledgeError(f"the update was undone (the knowledge base is as it was): {problem}",
-                          hint=hint or "change the update so that every spec stays complete")
-
-
-_NAME_KINDS = ("task", "object", "segment")
-
-
-def _resolve_name(text: str, catalog: list[_Entry]) -> list[_Entry]:
-    """The catalog entries ``text`` names (see ``KnowledgeBase.remove``); KnowledgeError if
-    none, or if it could mean specs of two kinds or segments of two files."""
-    kind, sep, rest = text.partition(":")
-    wanted, name = (kind, rest) if sep and kind in _NAME_KINDS and rest else (None, text)
-    found = [e for e in catalog if e.kind in ("task", "object") and wanted in (None, e.kind) and e.name == name]
-    if not found and wanted in (None, "segment"):
-        found = [e for e in catalog if e.kind == "segment" and _segment_matches(e, name)]
-    if not found:
-        raise _unknown_name(text, catalog)
-    kinds = sorted({e.kind for e in found})
-    if len(kinds) > 1:
-        raise KnowledgeError(f"{text!r} names both a {kinds[0]} and a {kinds[1]}",
-                             hint=f"write {kinds[0]}:{name} or {kinds[1]}:{name}")
-    if kinds == ["segment"] and len({e.graph for e in found}) > 1:
-        raise KnowledgeError(f"segment {name!r} is in more than one file: " + ", ".join(e.name for e in found),
-                             hint=f"name one of them as FILE#ID, e.g. {found[0].name}")
-    return found
-
-
-def _segment_matches(e: _Entry, text: str) -> bool:
-    """Does ``ID`` or ``FILE#ID`` (FILE: the file's name, its path, or the graph IRI) name ``e``?"""
-    file, sep, ident = text.rpartition("#")
-    try:
-        same_id = e.segment_id == float(ident)
-    except ValueError:
-        return False
-    if not same_id or not sep:
-        return same_id
-    if file == str(e.graph):
-        return True
-    return e.source is not None and (file == Path(e.source).name
-                                     or str(Path(file).expanduser().resolve()) == e.source)
-
-
-def _unknown_name(text: str, catalog: list[_Entry]) -> KnowledgeError:
-    known = sorted({e.name for e in catalog})
-    close = get_close_matches(text, known, n=1)
-    listed = ", ".join(known[:30]) + (", ..." if len(known) > 30 else "") if known else "nothing"
-    return KnowledgeError(
-        f"nothing named {text!r} in the knowledge base" + (f" - did you mean {close[0]!r}?" if close else "")
-        + f"; it holds: {listed}",
-        hint="`knowexec kb list` shows the tasks, objects and segments; nothing was removed")
 
 
 class KnowledgeBase:
@@ -592,7 +194,7 @@ class KnowledgeBase:
         wait up to ``lock_wait`` s, then read it as it is (``if_locked="read"``) or raise
         (``"error"``)."""
         text = str(default_location() if location is None else location)
-        backend, shown = _open_backend(text, lock_wait, if_locked)
+        backend, shown = open_backend(text, lock_wait, if_locked)
         return cls(backend, vocabulary, shown, preflight)
 
     @property
@@ -632,21 +234,21 @@ class KnowledgeBase:
     def _lifecycle(self) -> Graph:
         return self._graph(LIFECYCLE_GRAPH)
 
-    def _documents(self) -> dict[URIRef, _Document]:
-        out: dict[URIRef, _Document] = {}
+    def _documents(self) -> dict[URIRef, Document]:
+        out: dict[URIRef, Document] = {}
         for r in self.backend.query(Q.DOCUMENTS, union_default=False).dicts():
-            out[r["g"]] = _Document(_text(r["source"]), _text(r["hash"]), r["edited"] is not None)
+            out[r["g"]] = Document(_text(r["source"]), _text(r["hash"]), r["edited"] is not None)
         return out
 
-    def _state(self) -> _StoreState:
+    def _state(self) -> StoreState:
         owners: dict[URIRef, list[tuple[URIRef, str | None]]] = {}
         for r in self.backend.query(Q.SPEC_GRAPH, union_default=False).dicts():
             owners.setdefault(r["spec"], []).append((r["g"], _text(r["source"])))
-        return _StoreState(owners, self._documents(), self._lifecycle())
+        return StoreState(owners, self._documents(), self._lifecycle())
 
-    def _catalog(self) -> list[_Entry]:
+    def _catalog(self) -> list[Entry]:
         """Every task, object and standalone segment, one entry per graph defining it."""
-        out: dict[tuple[URIRef, URIRef], _Entry] = {}
+        out: dict[tuple[URIRef, URIRef], Entry] = {}
         for r in self.backend.query(Q.CATALOG, union_default=False).dicts():
             iri, graph, kind, source = r["spec"], r["g"], str(r["kind"]), _text(r["source"])
             if kind == "segment":
@@ -657,7 +259,7 @@ class KnowledgeBase:
                 name = f"{Path(source).name if source else graph}#{sid:g}"
             else:
                 sid, name = None, str(r["name"]) if r["name"] is not None else name_of(iri)
-            out.setdefault((iri, graph), _Entry(iri, kind, name, graph, source, sid))
+            out.setdefault((iri, graph), Entry(iri, kind, name, graph, source, sid))
         return list(out.values())
 
     # -- loading ---------------------------------------------------------------------------
@@ -683,12 +285,12 @@ class KnowledgeBase:
                 unique.setdefault(ld.path, ld)
         return list(unique.values())
 
-    def _plan(self, lds: list[LoadedFile], mode: str, state: _StoreState | None = None) -> list[_Write]:
+    def _plan(self, lds: list[LoadedFile], mode: str, state: StoreState | None = None) -> list[Write]:
         """Each file's graph, checked against the batch and the store, then the preflight."""
         if mode not in CONFLICT_MODES:
             raise ValueError(f"on_conflict must be one of {', '.join(CONFLICT_MODES)}, not {mode!r}")
         state = state or self._state()
-        previous = {ld.path: _previous_graphs(ld.path, state.documents) for ld in lds}
+        previous = {ld.path: previous_graphs(ld.path, state.documents) for ld in lds}
         replacing = set().union(*previous.values())
         claimed: dict[URIRef, Path] = {}
         writes = [self._plan_write(ld, previous[ld.path], replacing, claimed, state, mode) for ld in lds]
@@ -696,7 +298,7 @@ class KnowledgeBase:
         return writes
 
     def _plan_write(self, ld: LoadedFile, previous: set[URIRef], replacing: set[URIRef],
-                    claimed: dict[URIRef, Path], state: _StoreState, mode: str) -> _Write:
+                    claimed: dict[URIRef, Path], state: StoreState, mode: str) -> Write:
         graph = source_graph_iri(ld.path)
         keep: list[Spec] = []
         kept: list[str] = []
@@ -707,15 +309,15 @@ class KnowledgeBase:
             iri = spec_iri(spec, graph)
             owner = claimed.setdefault(iri, ld.path)
             if owner != ld.path:
-                raise KnowledgeError(f"{_spec_label(spec)} is defined by both {owner} and {ld.path}",
+                raise KnowledgeError(f"{spec_label(spec)} is defined by both {owner} and {ld.path}",
                                      hint="rename one of them, or load only one")
             if iri in removed:
-                withheld.append(_spec_label(spec))
+                withheld.append(spec_label(spec))
                 continue
             others = [(g, src) for g, src in state.owners.get(iri, []) if g not in previous]
-            displaced = _displaced(spec, ld.path, others, replacing, mode)
+            displaced = displaced_graphs(spec, ld.path, others, replacing, mode)
             if displaced is None:
-                kept.append(_spec_label(spec))
+                kept.append(spec_label(spec))
                 continue
             stale += displaced
             keep.append(spec)
@@ -724,7 +326,7 @@ class KnowledgeBase:
         self._document_triples(triples, graph, ld)
         stale = list(dict.fromkeys(stale))
         drop = tuple(dict.fromkeys([*sorted(previous - {graph}), *stale]))
-        return _Write(ld, graph, triples, drop, tuple(stale), bool(previous), tuple(kept), tuple(withheld))
+        return Write(ld, graph, triples, drop, tuple(stale), bool(previous), tuple(kept), tuple(withheld))
 
     def _preflight(self, specs: list[Spec]) -> None:
         """Run the preflight hook on a batch: its errors raise (the first, the others attached)."""
@@ -747,7 +349,7 @@ class KnowledgeBase:
         for f in ld.files[1:]:
             g.add((graph_iri, KX.readsFile, Literal(str(f))))
 
-    def _commit(self, writes: list[_Write], lifecycle: Graph | None = None,
+    def _commit(self, writes: list[Write], lifecycle: Graph | None = None,
                 drop: Iterable[URIRef] = ()) -> None:
         """Write the planned graphs, drop what they replace and forget the removal of every
         spec written - one transaction on the embedded store. ``lifecycle``: the lifecycle
@@ -757,16 +359,16 @@ class KnowledgeBase:
         dropped = [g for g in dict.fromkeys([*drop, *(g for w in writes for g in w.drop)]) if g not in graphs]
         written = [spec_iri(s, w.graph) for w in writes for s in w.ld.specs]
         if lifecycle is not None:
-            _forget_removals(lifecycle, written)
+            forget_removals(lifecycle, written)
             graphs[LIFECYCLE_GRAPH] = lifecycle
         elif written:
             current = self._lifecycle()
-            if _forget_removals(current, written):
+            if forget_removals(current, written):
                 graphs[LIFECYCLE_GRAPH] = current
         if graphs or dropped:
             self.backend.replace_graphs(graphs, drop=dropped)
 
-    def _reports(self, writes: list[_Write], written: bool) -> list[LoadReport]:
+    def _reports(self, writes: list[Write], written: bool) -> list[LoadReport]:
         return [LoadReport(
             path=w.ld.path, graph=w.graph,
             tasks=tuple(s.task for s in w.ld.specs if isinstance(s, TaskSpec)),
@@ -806,15 +408,15 @@ class KnowledgeBase:
 
     @staticmethod
     def _shipped_files() -> list[Path]:
-        has_specs = any(SHIPPED_DIR.rglob("*.yaml")) or any(SHIPPED_DIR.rglob("*.yml"))
-        return [SHIPPED_DIR] if has_specs else []
+        has_specs = any(rdf.SHIPPED_DIR.rglob("*.yaml")) or any(rdf.SHIPPED_DIR.rglob("*.yml"))
+        return [rdf.SHIPPED_DIR] if has_specs else []
 
     def load_shipped(self) -> list[LoadReport]:
         """(Re)load every YAML file under ``knowledge/shipped/``, also the specs the user
         removed or edited, but none whose name a file of the user's defines."""
         lifecycle = self._lifecycle()
         lifecycle.remove((None, KX.removedAt, None))
-        _set_shipped_hash(lifecycle, shipped_tree_hash())
+        set_shipped_hash(lifecycle, shipped_tree_hash())
         writes = self._plan(self._parse(self._shipped_files()), "skip")
         self._commit(writes, lifecycle)
         return self._reports(writes, written=True)
@@ -833,20 +435,20 @@ class KnowledgeBase:
             return ShippedSync()
         state = self._state()
         first = lifecycle.value(SHIPPED_ROOT, KX.contentHash) is None and \
-            not any(_shipped_relative(g, d.source) for g, d in state.documents.items())
-        status = [(ld, _shipped_status(ld, state.documents)) for ld in self._parse(self._shipped_files())]
+            not any(shipped_relative(g, d.source) for g, d in state.documents.items())
+        status = [(ld, shipped_status(ld, state.documents)) for ld in self._parse(self._shipped_files())]
         writes = self._plan([ld for ld, st in status if st in ("new", "changed", "renamed")], "keep", state)
-        orphans = [g for g, d in state.documents.items() if _no_longer_shipped(g, d.source) and not d.edited]
-        _set_shipped_hash(lifecycle, tree)
+        orphans = [g for g, d in state.documents.items() if no_longer_shipped(g, d.source) and not d.edited]
+        set_shipped_hash(lifecycle, tree)
         self._commit(writes, lifecycle, drop=orphans)
         loaded = {w.ld.path for w in writes if w.ld.specs}
         told = {ld.path for ld, st in status if st in ("new", "changed")}
         return ShippedSync(
             first=first,
-            refreshed=tuple(_rel(p) for p in sorted(loaded & told)),
-            kept=tuple(sorted([_rel(ld.path) for ld, st in status if st == "edited"]
-                              + [_rel(w.ld.path) for w in writes if w.kept and w.ld.path in told])),
-            dropped=tuple(str(_shipped_relative(g, state.documents[g].source)) for g in orphans),
+            refreshed=tuple(shipped_path(p) for p in sorted(loaded & told)),
+            kept=tuple(sorted([shipped_path(ld.path) for ld, st in status if st == "edited"]
+                              + [shipped_path(w.ld.path) for w in writes if w.kept and w.ld.path in told])),
+            dropped=tuple(str(shipped_relative(g, state.documents[g].source)) for g in orphans),
             reports=tuple(self._reports(writes, written=True)))
 
     # -- removing --------------------------------------------------------------------------
@@ -860,7 +462,7 @@ class KnowledgeBase:
         spec stays out of the automatic refresh of the shipped specs (``load`` brings it back).
         ``dry_run``: only say what would go."""
         catalog = self._catalog()
-        chosen = [e for n in names for e in _resolve_name(str(n), catalog)]
+        chosen = [e for n in names for e in resolve_name(str(n), catalog)]
         chosen += [e for s in sources for e in self._resolve_source(s, catalog)]
         chosen = list(dict.fromkeys(chosen))
         removals, graphs, drop = self._removal_plan(chosen, catalog)
@@ -874,7 +476,7 @@ class KnowledgeBase:
             self.backend.replace_graphs(graphs, drop=drop)
         return removals
 
-    def _resolve_source(self, source: str | Path, catalog: list[_Entry]) -> list[_Entry]:
+    def _resolve_source(self, source: str | Path, catalog: list[Entry]) -> list[Entry]:
         text = str(source)
         if "://" in text:
             wanted = {URIRef(text)}
@@ -888,9 +490,9 @@ class KnowledgeBase:
         if not entries and not bare:
             raise KnowledgeError(f"nothing is loaded from {source}",
                                  hint="`knowexec kb list` shows the source file of every spec")
-        return entries + [_Entry(g, "graph", str(g), g, None) for g in sorted(bare)]
+        return entries + [Entry(g, "graph", str(g), g, None) for g in sorted(bare)]
 
-    def _removal_plan(self, chosen: list[_Entry], catalog: list[_Entry]
+    def _removal_plan(self, chosen: list[Entry], catalog: list[Entry]
                       ) -> tuple[list[Removal], dict[GraphName, Graph], list[URIRef]]:
         """What goes: per graph, the chosen specs' triples, or the whole graph if no spec is left."""
         removals: list[Removal] = []
@@ -903,7 +505,7 @@ class KnowledgeBase:
             content = self._graph(graph)
             whole = not [e for e in catalog if e.graph == graph and e not in entries]
             for e in entries:
-                mine = [t for t in content if e.kind == "graph" or _below(t[0], e.iri)]
+                mine = [t for t in content if e.kind == "graph" or is_below(t[0], e.iri)]
                 removals.append(Removal(e.kind, e.name, len(mine), graph, e.source, whole))
                 for t in mine:
                     content.remove(t)
@@ -926,9 +528,9 @@ class KnowledgeBase:
             raise KnowledgeError("this is not a SPARQL update (INSERT, DELETE, DROP, ...)",
                                  hint="run queries (SELECT, ASK, CONSTRUCT, DESCRIBE) with `knowexec kb query`"
                                       " without --update")
-        before = _graph_sets(self.backend.dump_nquads())
+        before = graph_sets(self.backend.dump_nquads())
         self.backend.update(sparql)
-        after = _graph_sets(self.backend.dump_nquads())
+        after = graph_sets(self.backend.dump_nquads())
         changed = sorted((g for g in before.keys() | after.keys() if before.get(g) != after.get(g)),
                          key=lambda g: "" if g is None else str(g))
         if not changed:
@@ -936,7 +538,7 @@ class KnowledgeBase:
         try:
             checked = self._check_after_update(changed)
         except (KnowledgeError, SpecError):
-            self.backend.replace_graphs({g: _rdflib_graph(before.get(g, ())) for g in changed})
+            self.backend.replace_graphs({g: rdflib_graph(before.get(g, ())) for g in changed})
             raise
         self._mark_edited([g for g in changed if g is not None])
         added = sum(len(after.get(g, set()) - before.get(g, set())) for g in changed)
@@ -949,19 +551,19 @@ class KnowledgeBase:
         for _, group in groupby(sorted(named, key=lambda e: str(e.iri)), key=lambda e: e.iri):
             entries = list(group)
             if len(entries) > 1:
-                raise _undone(f"{entries[0].kind} {entries[0].name!r} would be defined in {len(entries)} graphs: "
+                raise undone_error(f"{entries[0].kind} {entries[0].name!r} would be defined in {len(entries)} graphs: "
                               + ", ".join(f"<{e.graph}>" for e in entries), "keep each spec in one graph")
         specs = [(e, self._read_back(e)) for e in catalog]
         everything = DEFAULT_GRAPH in changed
         self._preflight([spec for e, spec in specs if everything or e.graph in changed])
         return len(specs)
 
-    def _read_back(self, e: _Entry) -> Spec:
+    def _read_back(self, e: Entry) -> Spec:
         reader = {"task": task_from_rdf, "object": object_from_rdf, "segment": segment_from_rdf}[e.kind]
         try:
             return reader(self._subtree(e.iri), e.iri)
         except KnowledgeError as exc:
-            raise _undone(f"{e.kind} {e.name!r} (graph <{e.graph}>) would no longer read back: {exc.message}",
+            raise undone_error(f"{e.kind} {e.name!r} (graph <{e.graph}>) would no longer read back: {exc.message}",
                           exc.hint) from None
 
     def _mark_edited(self, graphs: list[URIRef]) -> None:
