@@ -304,7 +304,18 @@ def _kb_list(kb, args) -> int:
         rows = kb.episodes() if name == "episodes" else getattr(kb, name)()
         print(f"{name} ({len(rows)})")
         print(_table(rows) if rows else "  (none)")
+        if name == "tasks":
+            _print_demonstrable({r["task"] for r in rows})
     return EXIT_OK
+
+
+def _print_demonstrable(tasks: set[str]) -> None:
+    """Tasks a simulated teacher can demonstrate that are no task spec (yet): say how to start."""
+    from knowexec.executive.demos import DEMONSTRABLE
+
+    for task in sorted(set(DEMONSTRABLE) - tasks):
+        print(f"  ({task}: no task spec yet; record demonstrations of it with `knowexec demo record {task}`, "
+              "from which it is learned)")
 
 
 def _kb_show(kb, args) -> int:

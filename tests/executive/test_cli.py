@@ -369,3 +369,8 @@ def test_kb_validate_runs_the_preflight_and_lists_every_problem(kb, tmp_path, ca
     assert any("field 'segments[0].abort.area_at_least'" in line and "does not sense area" in line for line in lines)
     assert cli(capsys, "kb", "load", str(path))[0] == 2             # what fails validation does not load
     assert "checked" not in cli(capsys, "kb", "list", "tasks")[1]
+
+
+def test_kb_list_says_how_to_start_a_demonstrable_task(kb, capsys):
+    code, out, _ = cli(capsys, "kb", "list", "tasks")
+    assert code == 0 and "dough_rolling: no task spec yet" in out and "knowexec demo record dough_rolling" in out
