@@ -381,7 +381,8 @@ class _Reader:
             shown = ", ".join(sorted(v.n3() for v in vals))
             raise KnowledgeError(
                 f"the knowledge base holds {len(vals)} values of {_short(p)} for <{s}>: {shown}",
-                hint="keep one (SPARQL DELETE the others) or reload the spec file with `knowexec kb load FILE`")
+                hint="keep one (`knowexec kb query --update 'DELETE ...'`) or reload the spec file with "
+                     "`knowexec kb load FILE`")
         if not vals:
             if required:
                 raise KnowledgeError(f"the knowledge base has no {_short(p)} for <{s}>",

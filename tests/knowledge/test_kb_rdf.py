@@ -212,3 +212,26 @@ def test_ontology_alignment():
     used |= {o for o in g.objects(None, RDF.type) if str(o).startswith(str(KX))}
     declared = set(onto.subjects(RDF.type, None))
     assert used <= declared, used - declared
+
+
+def test_every_kx_term_the_store_writes_is_declared(tmp_path):
+    """Loading, removing, editing and recording a run write only terms the ontology declares."""
+    from datetime import datetime, timezone
+
+    import pyoxigraph as ox
+
+    from knowexec.knowledge.store import KnowledgeBase
+
+    with KnowledgeBase.open(":memory:", VOCAB) as kb:
+        kb.ensure_shipped()
+        kb.remove(["tray_closing"])
+        kb.update('DELETE { GRAPH ?g { ?s kx:timeout ?t } } INSERT { GRAPH ?g { ?s kx:timeout 12.0e0 } } '
+                  'WHERE { GRAPH ?g { ?task kx:name "drawer_opening" ; kx:hasSegment ?s . ?s kx:timeout ?t } }')
+        now = datetime.now(timezone.utc)
+        kb.record_episode("drawer_opening", "succeeded", now, now, tmp_path, {"status": "succeeded"})
+        quads = list(ox.parse(kb.export("nquads").encode(), format=ox.RdfFormat.N_QUADS))
+    onto = ontology_graph(VOCAB)
+    declared = {str(s) for s in onto.subjects(RDF.type, None)}
+    used = {q.predicate.value for q in quads if q.predicate.value.startswith(str(KX))}
+    used |= {q.object.value for q in quads if q.predicate.value == str(RDF.type) and q.object.value.startswith(str(KX))}
+    assert used <= declared, sorted(used - declared)
