@@ -1,5 +1,6 @@
-# A task of your own: open the shipped drawer half way (5 cm), stopping as soon as it is past
-# 5 cm, and abort if the commanded force exceeds 80 N. Validate, load and run it with
+# A task of your own: open the shipped drawer half way, aiming at 7 cm and stopping as soon as
+# it is past 5 cm (the controller stops short of its goal by up to F_static/K, here ~1 cm),
+# and abort if the commanded force exceeds 80 N. Validate, load and run it with
 #   knowexec kb validate docs/examples/open_halfway.yaml
 #   knowexec kb load docs/examples/open_halfway.yaml
 #   knowexec run open_halfway
@@ -12,8 +13,8 @@ limits: {force: 100.0, speed: 0.5, for: 0.05}
 segments:
 - id: 1
   object: drawer
-  attractor:                   # 5 cm out along the drawer's pull axis
-  - [1.0, 0.0, 0.0, 0.05]
+  attractor:                   # 7 cm out along the drawer's pull axis
+  - [1.0, 0.0, 0.0, 0.07]
   - [0.0, 1.0, 0.0, 0.00]
   - [0.0, 0.0, 1.0, 0.00]
   - [0.0, 0.0, 0.0, 1.00]
