@@ -20,6 +20,25 @@ _KB_HELP = ("knowledge base: a folder for the embedded Oxigraph store, ':memory:
             "SPARQL 1.1 endpoint (e.g. http://127.0.0.1:7878); default $KNOWEXEC_KB or the user data dir")
 
 
+def _seed(text: str) -> int:
+    """A seed: a whole number >= 0 (numpy's generators take no negative seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a seed is a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a seed is a whole number >= 0, got {value}")
+    return value
+
+
+def _undecodable(argv: Sequence[str]) -> str | None:
+    """The first argument holding a byte that is not UTF-8 (Python keeps it as a surrogate)."""
+    for arg in argv:
+        if any("\ud800" <= c <= "\udfff" for c in arg):
+            return arg.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return None
+
+
 def _parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--kb", metavar="PATH|URL", default=argparse.SUPPRESS, help=_KB_HELP)
@@ -104,7 +123,7 @@ def _parser() -> argparse.ArgumentParser:
                                    "conditions, write a run folder (trace.csv, events.jsonl, summary.json, "
                                    "plots/) and record the run as an episode.")
     r.add_argument("task", metavar="TASK")
-    r.add_argument("--seed", type=int, default=0, help="seed of every random process (sensor noise, ...)")
+    r.add_argument("--seed", type=_seed, default=0, help="seed of every random process (sensor noise, ...)")
     r.add_argument("--runs", type=Path, default=Path("runs"), help="where run folders go (default ./runs)")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no live progress")
@@ -123,7 +142,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("task", metavar="TASK", help="the task to demonstrate (dough_rolling)")
     c.add_argument("--n", type=int, default=3, help="how many demonstrations (default 3)")
     c.add_argument("--out", type=Path, default=None, help="where they go (default ./demos/TASK)")
-    c.add_argument("--seed", type=int, default=0, help="demonstration i uses seed SEED+i (dough, teacher, sensors)")
+    c.add_argument("--seed", type=_seed, default=0, help="demonstration i uses seed SEED+i (dough, teacher, sensors)")
     c.add_argument("--target-area", type=float, default=None, metavar="M2",
                    help="the teacher stops when the dough is this large (default 0.045 m^2, the seed's)")
     c.add_argument("--max-rolls", type=int, default=None, help="the teacher gives up after this many rolls (default 8)")
@@ -148,6 +167,12 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     from knowexec.executive.errors import SetupError
 
+    argv = sys.argv[1:] if argv is None else list(argv)
+    bad = _undecodable(argv)
+    if bad is not None:
+        print(f"knowexec: error: the argument {bad!r} holds bytes that are not UTF-8 text; names, paths and "
+              "queries are UTF-8", file=sys.stderr)
+        return EXIT_USAGE
     args = _parser().parse_args(argv)
     try:
         return _dispatch(args)
@@ -233,6 +258,8 @@ def _kb_load(kb, args) -> int:
     if not args.paths and not args.shipped:
         print("knowexec: error: kb load needs PATH... or --shipped", file=sys.stderr)
         return EXIT_USAGE
+    if args.paths and args.shipped:
+        kb.validate(args.paths, allow_outside=args.allow_outside)   # a bad file: nothing written at all
     reports = list(kb.load_shipped()) if args.shipped else []
     if args.paths:
         reports += kb.load(args.paths, allow_outside=args.allow_outside)
@@ -266,7 +293,11 @@ def _kb_record(kb, args) -> int:
         raise KnowledgeError(f"the run {folder} is already recorded as the episode {existing}",
                              hint="`knowexec kb list episodes` lists the recorded runs")
     ended = _run_folder_time(folder)
-    started = ended - timedelta(seconds=float(summary.get("wall_time_s") or 0.0))
+    wall = summary.get("wall_time_s") or 0.0
+    if isinstance(wall, bool) or not isinstance(wall, (int, float)) or not 0.0 <= wall < 1e9:
+        raise KnowledgeError(f"{folder / 'summary.json'}: wall_time_s should be a duration in seconds, got {wall!r}",
+                             hint="is this a knowexec run folder? `knowexec run` writes summary.json")
+    started = ended - timedelta(seconds=float(wall))
     episode = kb.record_episode(task=summary["task"], outcome=summary["status"], started=started, ended=ended,
                                 run_dir=folder, summary=summary)
     print(f"recorded {folder} as the episode {episode}")

@@ -146,7 +146,7 @@ def plot_demonstration(folder: Path, demo: Demonstration, labels: list[PhaseLabe
                                 else f"after roll {im.roll}"}
         if homography is not None:
             try:
-                info.update(_percept_in_pixels(detect_dough(im.pixels, np.asarray(homography), table_z),
+                info.update(_percept_in_pixels(detect_dough(_rgb(im.pixels), np.asarray(homography), table_z),
                                                np.asarray(homography)))
             except PerceptionError:
                 pass
@@ -154,6 +154,16 @@ def plot_demonstration(folder: Path, demo: Demonstration, labels: list[PhaseLabe
     if frames:
         out.append(plot_dough_evolution(frames, folder / "plots" / "dough_evolution.png"))
     return out
+
+
+def _rgb(pixels: np.ndarray) -> np.ndarray:
+    """A demonstration image as (H, W, 3) uint8 RGB (the format allows grey and RGBA PNGs)."""
+    img = np.asarray(pixels)
+    if img.ndim == 2:
+        img = np.repeat(img[:, :, None], 3, axis=2)
+    if img.dtype != np.uint8:
+        img = np.clip(img.astype(float) * (255.0 / max(1.0, float(img.max()))), 0, 255).astype(np.uint8)
+    return img[:, :, :3]
 
 
 def _percept_in_pixels(p, homography: np.ndarray) -> dict[str, Any]:

@@ -142,7 +142,11 @@ def _yaml_files(paths: Iterable[str | Path]) -> list[tuple[Path, bool]]:
     out: list[tuple[Path, bool]] = []
     for p in paths:
         p = Path(p)
-        if p.is_dir():
+        try:
+            is_dir = p.is_dir()
+        except (OSError, ValueError) as exc:      # a name the OS refuses to look at (too long, NUL)
+            raise SpecError(p, None, None, "a readable file", problem=f"cannot read: {exc}") from None
+        if is_dir:
             found = sorted({*p.rglob("*.yaml"), *p.rglob("*.yml")})
             if not found:
                 raise KnowledgeError(f"no YAML spec files (*.yaml, *.yml) in the folder {p}")

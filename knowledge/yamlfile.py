@@ -52,14 +52,48 @@ _CHAR_NAMES = {0: "NUL", 7: "BEL", 8: "BS", 0x1b: "ESC", 0x7f: "DEL"}
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e-3`` / ``2E5`` as floats and dates as text."""
+    """SafeLoader with the plain scalars of YAML 1.2's core schema: ``1e-3`` is a float,
+    ``010`` is ten (not YAML 1.1's octal eight), ``1:30`` and ``1_000`` are text (not YAML
+    1.1's 90 and 1000), ``yes``/``no``/``on``/``off`` are text (only ``true``/``false`` are
+    booleans), dates are text."""
 
 
-_FLOAT_RE = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+_INT_RE = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_FLOAT_RE = re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+                       r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$")
+_BOOL_RE = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+_Loader.yaml_implicit_resolvers = {              # YAML 1.1's int, float, bool, timestamp resolvers out
+    k: [(tag, rx) for tag, rx in v if tag not in {_TAG + t for t in ("int", "float", "bool", "timestamp")}]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(_TAG + "bool", _BOOL_RE, list("tTfF"))
+_Loader.add_implicit_resolver(_TAG + "int", _INT_RE, list("-+0123456789"))
 _Loader.add_implicit_resolver(_TAG + "float", _FLOAT_RE, list("-+0123456789."))
-_Loader.yaml_implicit_resolvers = {              # no implicit timestamps: a date is a text
-    k: [(tag, rx) for tag, rx in v if tag != _TAG + "timestamp"]
-    for k, v in _Loader.yaml_implicit_resolvers.items()}
+
+
+def _core_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    text = loader.construct_scalar(node)
+    if not _INT_RE.match(text):
+        raise ValueError(text)
+    return int(text[2:], 8) if text.startswith("0o") else int(text[2:], 16) if text.startswith("0x") else int(text)
+
+
+def _core_float(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> float:
+    text = loader.construct_scalar(node)
+    if not (_FLOAT_RE.match(text) or _INT_RE.match(text) and not text.startswith(("0o", "0x"))):
+        raise ValueError(text)
+    return float(text.lower().replace(".inf", "inf").replace(".nan", "nan"))
+
+
+def _core_bool(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> bool:
+    text = loader.construct_scalar(node)
+    if not _BOOL_RE.match(text):
+        raise ValueError(text)
+    return text.lower() == "true"
+
+
+_Loader.add_constructor(_TAG + "int", _core_int)
+_Loader.add_constructor(_TAG + "float", _core_float)
+_Loader.add_constructor(_TAG + "bool", _core_bool)
 
 
 class Dumper(yaml.SafeDumper):

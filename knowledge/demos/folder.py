@@ -63,7 +63,7 @@ def write_demonstration(folder: str | Path, demo: Demonstration,
         _check_labels(labels, (demo.t[0] - slack, demo.t[-1] + slack), err)
     if folder.exists() or folder.is_symlink():
         if not overwrite:
-            raise DemonstrationError(folder, "already exists", hint="pass overwrite=True to"
+            raise DemonstrationError(folder, "already exists", hint="pass --overwrite (or overwrite=True) to"
                                      " replace it, or write to another folder")
         if not folder.is_dir() or folder.is_symlink():
             raise DemonstrationError(folder, "exists and is not a folder; refusing to replace it",

@@ -374,3 +374,41 @@ def test_kb_validate_runs_the_preflight_and_lists_every_problem(kb, tmp_path, ca
 def test_kb_list_says_how_to_start_a_demonstrable_task(kb, capsys):
     code, out, _ = cli(capsys, "kb", "list", "tasks")
     assert code == 0 and "dough_rolling: no task spec yet" in out and "knowexec demo record dough_rolling" in out
+
+
+@pytest.mark.parametrize("args", [["kb", "show", "\udcff"], ["run", "\udcff"], ["kb", "query", "\udcff"],
+                                  ["--kb", "\udcffx", "kb", "list"]])
+def test_an_argument_that_is_not_utf8_is_one_clear_error(kb, capsys, args):
+    code, _, err = cli(capsys, *args)
+    assert code == 2 and "not UTF-8" in err and "Traceback" not in err
+
+
+def test_a_spec_path_too_long_for_the_os_is_one_clear_error(kb, capsys):
+    name = "x" * 300 + ".yaml"
+    for command in ("load", "validate"):
+        code, _, err = cli(capsys, "kb", command, name)
+        assert code == 2 and "cannot read" in err and "Traceback" not in err
+
+
+def test_kb_record_refuses_a_summary_without_a_sensible_duration(kb, tmp_path, capsys):
+    folder = tmp_path / "runs" / "t-20261216T120000000000Z"
+    folder.mkdir(parents=True)
+    for wall in ('"abc"', "1e308", "-1"):
+        (folder / "summary.json").write_text(f'{{"task": "drawer_opening", "status": "succeeded", "wall_time_s": {wall}}}')
+        code, _, err = cli(capsys, "kb", "record", str(folder))
+        assert code == 2 and "wall_time_s should be a duration" in err
+
+
+@pytest.mark.parametrize("command", [["run", "drawer_opening"], ["demo", "record", "dough_rolling"]])
+def test_a_negative_seed_is_a_usage_error(kb, capsys, command):
+    with pytest.raises(SystemExit) as exc:
+        main([*command, "--seed", "-1"])
+    assert exc.value.code == 2 and "a seed is a whole number >= 0" in capsys.readouterr().err
+
+
+def test_load_with_shipped_and_a_bad_path_changes_nothing(kb, tmp_path, capsys):
+    cli(capsys, "kb", "list")                                  # a store with the shipped specs
+    before = cli(capsys, "kb", "export", "--format", "nquads")[1]
+    code, _, err = cli(capsys, "kb", "load", str(tmp_path / "missing.yaml"), "--shipped")
+    assert code == 2 and "missing.yaml" in err
+    assert cli(capsys, "kb", "export", "--format", "nquads")[1] == before

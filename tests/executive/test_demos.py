@@ -98,3 +98,18 @@ def test_cli_errors_are_one_line_with_the_fix(tmp_path, capsys, monkeypatch):
     assert "line 4" in err or "row" in err
     assert main(["demo", "record", "dough_rolling", "--max-rolls", "0", "--out", str(tmp_path / "y")]) == 2
     assert "max-rolls" in capsys.readouterr().err
+
+
+def test_demo_plot_takes_grey_images(recorded, tmp_path, capsys):
+    """The format allows grey PNGs (a user's camera): plotting perceives the dough in them too."""
+    import shutil
+
+    from PIL import Image
+
+    _, (result,) = recorded
+    folder = tmp_path / "grey"
+    shutil.copytree(result.folder, folder)
+    for png in (folder / "images").glob("*.png"):
+        Image.open(png).convert("L").save(png)
+    assert main(["demo", "plot", str(folder)]) == 0
+    assert "dough_evolution.png" in capsys.readouterr().out

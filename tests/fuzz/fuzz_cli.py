@@ -212,26 +212,12 @@ def cli_case(draw) -> CliCase:
 
 # ----------------------------------------------------------------------------- known defects
 
-#: Defects this fuzzing found in files this suite does not own (``executive/cli.py``,
-#: ``knowledge/store.py``, ``knowledge/rdf.py``, ``executive/demos.py``, ``world/``): reported
-#: in issue 8, not fixed here. The fast tests let a case that hits one of them pass (so they
-#: stay green until their owners fix them); ``benchmarks/fuzz.py`` counts them as what they
-#: are, and names them.
-KNOWN_OPEN: tuple[tuple[str, re.Pattern[str]], ...] = (
-    ("a name that is not UTF-8 (a surrogate escape) in a task name or --kb: UnicodeEncodeError in rdf._q",
-     re.compile(r"UnicodeEncodeError: .*surrogates not allowed")),
-    ("a spec path with a component over 255 bytes: OSError (File name too long) in store._yaml_files",
-     re.compile(r"OSError: \[Errno 36\] File name too long")),
-    ("kb record of a summary.json whose wall_time_s is not a number: ValueError/TypeError/OverflowError",
-     re.compile(r"(ValueError: could not convert string to float|TypeError: float\(\) argument"
-                r"|OverflowError: .*(C int|convert to float)|OverflowError: .*timedelta)")),
-    ("demo plot of a demonstration with a grey (L) image: ValueError in world.perception.detect_dough",
-     re.compile(r"detect_dough expects an \(H, W, 3\)")),
-    ("run/demo record with a negative --seed: ValueError from numpy's default_rng",
-     re.compile(r"ValueError: expected non-negative integer")),
-    ("kb load --shipped PATH with a bad PATH: the shipped specs are reloaded (loadedAt) before PATH fails",
-     re.compile(r"a failed write changed the store \(kb load --shipped\)")),
-)
+#: Defects found and not yet fixed, each (what, pattern of the failure): the fast tests let a
+#: case that hits one pass, ``benchmarks/fuzz.py`` counts and names them. The six this fuzzing
+#: found in the CLI and the store (non-UTF-8 arguments, over-long paths, ``kb record`` of a bad
+#: summary, negative seeds, grey images in ``demo plot``, ``kb load --shipped`` with a bad
+#: path) are fixed, each with a regression test in tests/executive/test_cli.py or test_demos.py.
+KNOWN_OPEN: tuple[tuple[str, re.Pattern[str]], ...] = ()   # all six found by fuzzing are fixed
 
 
 def known_open(exc: BaseException) -> str | None:

@@ -34,8 +34,8 @@ def test_a_good_spec_loads(tmp_path):
     assert fuzz_cli.check(case("kb", "load", "drawer.yaml"), tmp_path) == OK
 
 
-def test_the_known_open_defects_are_recognised():
-    assert fuzz_cli.known_open(UnicodeEncodeError("utf-8", "\udcff", 0, 1, "surrogates not allowed"))
-    assert fuzz_cli.known_open(AssertionError("a failed write changed the store (kb load --shipped)"))
-    assert fuzz_cli.known_open(AssertionError("a failed write changed the store")) is None
-    assert fuzz_cli.known_open(KeyError("x")) is None
+def test_no_defect_is_let_pass_any_more():
+    """The six the fuzzing found are fixed: no failure is excused as a known one."""
+    assert fuzz_cli.KNOWN_OPEN == ()
+    assert fuzz_cli.known_open(UnicodeEncodeError("utf-8", "\udcff", 0, 1, "surrogates not allowed")) is None
+    assert fuzz_cli.known_open(AssertionError("a failed write changed the store (kb load --shipped)")) is None

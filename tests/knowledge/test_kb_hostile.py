@@ -154,3 +154,11 @@ colour: red
     assert {"segments[0]", "pose", "friction.static", "colour"} <= set(fields)
     lines = [e.line, *(o.line for o in e.others)]
     assert lines == sorted(lines)                      # in the order of the file
+
+
+def test_scalars_read_as_yaml_1_2_core_not_yaml_1_1(write):
+    """YAML 1.1 surprises are gone: 010 is ten, 1:30 and 1_000 are text, yes/on are text."""
+    (seg,) = load_spec_file(write("s.yaml", SEGMENT + "parameters: {a: 010, b: 1:30, c: 1_000, d: yes, e: on, "
+                                                      "f: true, g: 0x1f}\n"), VOCAB)
+    assert seg.parameters == {"a": 10, "b": "1:30", "c": "1_000", "d": "yes", "e": "on", "f": True, "g": 31}
+    err(write("o.yaml", DRAWER.replace("mass: 2.0", "mass: 1_0")), "positive mass")
