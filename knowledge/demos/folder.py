@@ -237,7 +237,7 @@ def _load_metadata(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
                                  f" {RECORDING} and {METADATA})")
     if not path.is_file():
         raise DemonstrationError(folder, f"not a demonstration folder: {METADATA} not found",
-                                 hint="a bare CSV recording is read with import_recording")
+                                 hint="a bare CSV recording is read with `knowexec demo import FILE.csv` (import_recording)")
     def no_constants(name: str) -> Any:
         raise DemonstrationError(path, f"{name} is not a JSON number",
                                  hint="use null or a finite number")
