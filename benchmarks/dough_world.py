@@ -91,8 +91,8 @@ def main(argv=None) -> int:
     sim_t, wall_t = teacher_one_roll(args.seed)
     us = 1e6 / r["ticks"]
     print("1. The dough world with the arm at 1 kHz (target: real-time factor >= 2x)\n")
-    print(f"| loop | simulated s | wall s | real-time factor |")
-    print(f"|---|---|---|---|")
+    print("| loop | simulated s | wall s | real-time factor |")
+    print("|---|---|---|---|")
     print(f"| Cartesian impedance rolling the pin | {r['sim']:.1f} | {r['wall']:.2f} | {r['sim'] / r['wall']:.1f}x |")
     print(f"| hand-guided by the teacher (one roll) | {sim_t:.1f} | {wall_t:.2f} | {sim_t / wall_t:.1f}x |")
     print(f"\nper tick of the impedance loop: {us * r['wall']:.0f} us = DART step {us * r['step']:.0f} + "

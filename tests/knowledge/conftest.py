@@ -7,8 +7,10 @@ from typing import Callable
 
 import pytest
 
-from kb_helpers import tiny_gmm
+from kb_helpers import SEGMENT, TASK, tiny_gmm
+from knowexec.executive.vocabulary import default_vocabulary
 from knowexec.knowledge.gmm import write_lasa_gmm
+from knowexec.knowledge.store import KnowledgeBase, OxigraphBackend, RdflibMemoryBackend
 
 
 @pytest.fixture
@@ -29,3 +31,19 @@ def write(spec_dir: Path) -> Callable[[str, str], Path]:
         p.write_text(textwrap.dedent(text))
         return p
     return _write
+
+
+@pytest.fixture(params=["oxigraph", "rdflib"])
+def kb(request):
+    """A knowledge base in memory, on both in-memory backends."""
+    backend = OxigraphBackend(None) if request.param == "oxigraph" else RdflibMemoryBackend()
+    k = KnowledgeBase(backend, default_vocabulary())
+    yield k
+    k.close()
+
+
+@pytest.fixture
+def task_file(write):
+    """TASK with its segment file reach.yaml (segment 1), in the spec folder."""
+    write("reach.yaml", SEGMENT.replace("id: 2.0", "id: 1.0"))
+    return write("task.yaml", TASK)

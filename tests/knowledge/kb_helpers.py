@@ -56,3 +56,8 @@ segments:
 - {id: 2, object: dough, attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]], threshold: 0.01,
    stop: {any: [{attractor_reached: {}}, {all: [{elapsed: {seconds: 3}}, {speed_below: {value: 0.01}}]}]}}
 """
+
+
+def quads(kb) -> set[str]:
+    """The store's N-Quads lines (to compare a store before and after)."""
+    return set(kb.export("nquads").splitlines())

@@ -11,8 +11,7 @@ from pathlib import Path
 import pytest
 from rdflib import Literal, URIRef
 
-from kb_helpers import SEGMENT, SHIPPED
-from test_kb_store import kb, quads, task_file  # noqa: F401 - the fixtures (kb: on both in-memory backends)
+from kb_helpers import SEGMENT, SHIPPED, quads
 from knowexec.knowledge import rdf as rdf_module
 from knowexec.knowledge import store as store_module
 from knowexec.knowledge.errors import KnowledgeError, SpecError
@@ -23,7 +22,7 @@ from knowexec.knowledge.rdf import (
 from knowexec.knowledge.loader import load_file
 from knowexec.knowledge.spec import ObjectSpec, TaskSpec
 from knowexec.knowledge.store import (
-    LIFECYCLE_GRAPH, KnowledgeBase, OxigraphBackend, RdflibMemoryBackend, endpoint_url,
+    LIFECYCLE_GRAPH, KnowledgeBase, OxigraphBackend, endpoint_url,
 )
 from knowexec.executive.vocabulary import default_vocabulary
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from rdflib import Dataset, Graph, Literal, URIRef
 
-from kb_helpers import SEGMENT, SHIPPED, TASK
+from kb_helpers import SEGMENT, SHIPPED, TASK, quads
 from knowexec.knowledge import queries as Q
 from knowexec.knowledge.errors import KnowledgeError, SpecError
 from knowexec.knowledge.loader import load_spec_file, load_task_file
@@ -24,24 +24,6 @@ pytestmark = pytest.mark.filterwarnings("ignore:Dataset.*is deprecated:Deprecati
 
 HOSTILE = "x'\" } ; DROP ALL ; INSERT DATA { <a:b> <a:c> <a:d> } #"
 
-
-
-@pytest.fixture(params=["oxigraph", "rdflib"])
-def kb(request):
-    backend = OxigraphBackend(None) if request.param == "oxigraph" else RdflibMemoryBackend()
-    k = KnowledgeBase(backend, VOCAB)
-    yield k
-    k.close()
-
-
-@pytest.fixture
-def task_file(write):
-    write("reach.yaml", SEGMENT.replace("id: 2.0", "id: 1.0"))
-    return write("task.yaml", TASK)
-
-
-def quads(kb) -> set[str]:
-    return set(kb.export("nquads").splitlines())
 
 
 def test_open_locations(tmp_path, monkeypatch):
