@@ -181,6 +181,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except BrokenPipeError:  # e.g. `knowexec kb export | head`
         return EXIT_OK
+    except OSError as exc:   # a path the user gave that the system refuses (too long, no permission, ...)
+        where = f": {exc.filename}" if exc.filename else ""
+        shown = where if len(where) < 120 else where[:60] + "..." + where[-40:]
+        print(f"knowexec: error: {exc.strerror or exc}{shown}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:  # outside a run's control loop (which halts cleanly by itself)
         print("knowexec: interrupted", file=sys.stderr)
         return EXIT_TASK_FAILED

@@ -412,3 +412,8 @@ def test_load_with_shipped_and_a_bad_path_changes_nothing(kb, tmp_path, capsys):
     code, _, err = cli(capsys, "kb", "load", str(tmp_path / "missing.yaml"), "--shipped")
     assert code == 2 and "missing.yaml" in err
     assert cli(capsys, "kb", "export", "--format", "nquads")[1] == before
+
+
+def test_a_path_the_system_refuses_is_one_clear_error(kb, capsys):
+    code, _, err = cli(capsys, "kb", "export", "-o", "x" * 300)
+    assert code == 2 and "File name too long" in err and "Traceback" not in err and len(err) < 200
