@@ -126,7 +126,7 @@ def test_kb_query_formats_and_sources(kb, tmp_path, capsys, monkeypatch):
 
 def test_kb_export_turtle_and_nquads(kb, tmp_path, capsys):
     code, out, _ = cli(capsys, "kb", "export")
-    assert code == 0 and ("kx:Task" in out or "knowexec#Task" in out)
+    assert code == 0 and "kx:Task" in out                # turtle with the project's prefixes
     target = tmp_path / "kb.nq"
     code, _, _ = cli(capsys, "kb", "export", "--format", "nquads", "-o", str(target))
     assert code == 0 and target.read_text().count(" .\n") > 50

@@ -95,7 +95,7 @@ def test_cli_errors_are_one_line_with_the_fix(tmp_path, capsys, monkeypatch):
                    "0.02,0,0,0,0,0,0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0,0,0,0,0,0,0\n")
     assert main(["demo", "import", str(csv)]) == 2
     err = capsys.readouterr().err
-    assert "line 4" in err or "row" in err
+    assert "mine.csv:4" in err and "time goes backwards" in err
     assert main(["demo", "record", "dough_rolling", "--max-rolls", "0", "--out", str(tmp_path / "y")]) == 2
     assert "max-rolls" in capsys.readouterr().err
 

@@ -218,7 +218,7 @@ def test_export_is_exact(kb, task_file):
     ds = Dataset()
     ds.parse(data=kb.export("nquads"), format="nquads")
     assert URIRef(str(source_graph_iri(task_file))) in {c.identifier for c in ds.graphs()}
-    assert "GRAPH" in kb.export("trig") or "{" in kb.export("trig")
+    assert f"<{source_graph_iri(task_file)}>" in kb.export("trig")     # trig keeps the graph names
     with pytest.raises(KnowledgeError, match="unknown export format"):
         kb.export("xml")
 
@@ -240,7 +240,7 @@ def test_record_episode(kb):
         data=kb.export("turtle"), format="turtle")
     with pytest.raises(KnowledgeError, match="unknown run outcome"):
         kb.record_episode("roll", "exploded", t0, t0, "/r", {})
-    assert not kb.is_empty() or True
+    assert kb.is_empty()              # runs are not specs: the store still holds no task, segment, object
 
 
 def test_persistent_store_survives_reopen(tmp_path, task_file):
