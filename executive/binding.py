@@ -88,7 +88,7 @@ def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, Object
         bare = cls.from_segment(resolved)
     except (TypeError, ValueError) as exc:
         raise fail("attractor", f"{name}: {exc}") from None
-    guard = Guard(bare, limits, where) if limits is not None else None
+    guard = Guard(bare, limits) if limits is not None else None
     inner = guard or bare
     driven = inner
     robot = vocabulary.robots.get(world.robot)

@@ -32,11 +32,10 @@ class Guard:
     ``requested`` is the primitive's last command as it asked for it; ``violation`` is None
     or the reason the envelope was broken."""
 
-    def __init__(self, inner: Any, limits: Limits, where: str = "") -> None:
+    def __init__(self, inner: Any, limits: Limits) -> None:
         self.inner = inner
         self.name = inner.name
         self.limits = limits
-        self.where = where
         self._force = math.inf if limits.force is None else float(limits.force)
         self._speed = math.inf if limits.speed is None else float(limits.speed)
         self._for = float(limits.duration)

@@ -229,13 +229,24 @@ class TryInOrder(Composite):
         return FAILED
 
 
-class Retry(Composite):
+class Decorator(Composite):
+    """A composite of one child (``retry``, ``repeat_until``, ``timeout``)."""
+
+    def __init__(self, child: Node, name: str | None = None) -> None:
+        super().__init__((child,), name)
+
+    @property
+    def child(self) -> Node:
+        return self.children[0]
+
+
+class Retry(Decorator):
     """Its child, and up to ``times`` more attempts after a failure."""
 
     kind, symbol = "retry", "[R]"
 
     def __init__(self, child: Node, times: int, name: str | None = None) -> None:
-        super().__init__((child,), name)
+        super().__init__(child, name)
         self.times = times
 
     def initialise(self, tick: TickState) -> None:
@@ -243,7 +254,7 @@ class Retry(Composite):
         super().initialise(tick)
 
     def update(self, tick: TickState) -> str:
-        child = self.children[0]
+        child = self.child
         while True:
             status = child.tick(tick)
             if status == RUNNING:
@@ -262,7 +273,7 @@ class Retry(Composite):
         return f"{self.label}  up to {self.times} more attempt(s) after a failure"
 
 
-class RepeatUntil(Composite):
+class RepeatUntil(Decorator):
     """Its child again and again until ``stop`` holds after a clean pass; fails after ``cycles``.
 
     Before each check the world perceives (the robot looks at the dough when it is back,
@@ -272,7 +283,7 @@ class RepeatUntil(Composite):
 
     def __init__(self, child: Node, stop: Condition, cycles: int, name: str | None = None,
                  stop_label: str = "stop", where: str = "stop") -> None:
-        super().__init__((child,), name)
+        super().__init__(child, name)
         self.stop_condition, self.cycles = stop, cycles
         self.stop_label = stop_label         # "task stop" for the Table 2.2 shorthand
         self.where = where                   # the spec field of the condition, for messages
@@ -299,7 +310,7 @@ class RepeatUntil(Composite):
         super().initialise(tick)
 
     def update(self, tick: TickState) -> str:
-        child, run = self.children[0], self.run
+        child, run = self.child, self.run
         while True:
             status = child.tick(tick)
             if status == RUNNING:
@@ -327,13 +338,13 @@ class RepeatUntil(Composite):
         return f"{self.label}  until {describe_condition(self.stop_condition)}, at most {self.cycles} cycle(s)"
 
 
-class Timeout(Composite):
+class Timeout(Decorator):
     """Fails its child (preempted) after ``seconds``; otherwise its child's status."""
 
     kind, symbol = "timeout", "[T]"
 
     def __init__(self, child: Node, seconds: float, name: str | None = None) -> None:
-        super().__init__((child,), name)
+        super().__init__(child, name)
         self.seconds = seconds
 
     def initialise(self, tick: TickState) -> None:
@@ -341,7 +352,7 @@ class Timeout(Composite):
         super().initialise(tick)
 
     def update(self, tick: TickState) -> str:
-        child = self.children[0]
+        child = self.child
         if tick.obs.t >= self.t_end - 1e-12:
             child.stop(PREEMPTED, f"preempted by {self.path} after {self.seconds:g} s")
             self.reason = f"{self.seconds:g} s passed before {child.path} ended"

@@ -444,12 +444,16 @@ class _Reader:
             raise KnowledgeError(f"the {_short(p)} items of <{s}> have kx:index {idxs}, expected 0..{len(idxs) - 1}")
         return [it for _, _, it in keyed]
 
-    def condition(self, iri: Node) -> Condition:
-        kinds = [k for k in map(condition_kind_of, self.g.objects(iri, RDF.type)) if k is not None]
+    def kind_of(self, iri: Node, kind_of_class: Any, what: str, examples: str) -> str:
+        """The one kind among ``iri``'s rdf:types (``kind_of_class(type)``: a kind or None)."""
+        kinds = [k for k in map(kind_of_class, self.g.objects(iri, RDF.type)) if k is not None]
         if len(kinds) != 1:
-            raise KnowledgeError(f"condition <{iri}> should have exactly one condition class"
-                                 f" (kx:ForceAbove, kx:AllOf, ...), found {len(kinds)}")
-        kind = kinds[0]
+            raise KnowledgeError(f"{what} <{iri}> should have exactly one {what} class ({examples}), "
+                                 f"found {len(kinds)}")
+        return kinds[0]
+
+    def condition(self, iri: Node) -> Condition:
+        kind = self.kind_of(iri, condition_kind_of, "condition", "kx:ForceAbove, kx:AllOf, ...")
         if kind in COMBINATORS:
             children = tuple(self.condition(c) for c in self.ordered(iri, KX.hasOperand))
             if not children:
@@ -499,13 +503,10 @@ class _Reader:
         )
 
     def plan_node(self, iri: Node) -> PlanNode:
-        kinds = [_KIND_OF_PLAN_NODE[t] for t in self.g.objects(iri, RDF.type) if t in _KIND_OF_PLAN_NODE]
-        if len(kinds) != 1:
-            raise KnowledgeError(f"plan node <{iri}> should have exactly one plan node class"
-                                 f" (kx:SequenceNode, kx:SegmentNode, ...), found {len(kinds)}")
+        kind = self.kind_of(iri, _KIND_OF_PLAN_NODE.get, "plan node", "kx:SequenceNode, kx:SegmentNode, ...")
         stop = self.one(iri, KX.untilCondition, required=False)
         return PlanNode(
-            kind=kinds[0],
+            kind=kind,
             children=tuple(self.plan_node(c) for c in self.ordered(iri, KX.hasChild)),
             segment=self.float_(iri, KX.segmentId, required=False),
             stop=self.condition(stop) if stop is not None else None,
@@ -548,10 +549,7 @@ class _Reader:
         )
 
     def object(self, iri: Node) -> ObjectSpec:
-        kinds = [_KIND_OF_OBJECT[t] for t in self.g.objects(iri, RDF.type) if t in _KIND_OF_OBJECT]
-        if len(kinds) != 1:
-            raise KnowledgeError(f"object <{iri}> should have exactly one object class"
-                                 f" (kx:Drawer, kx:Tray, kx:Dough, kx:RigidObject), found {len(kinds)}")
+        kind = self.kind_of(iri, _KIND_OF_OBJECT.get, "object", "kx:Drawer, kx:Tray, kx:Dough, kx:RigidObject")
         fr = self.one(iri, KX.hasFriction, required=False)
         friction = None
         if fr is not None:
@@ -560,7 +558,7 @@ class _Reader:
         extra = self.json_(iri, KX.extra, required=False)
         source = self.lit(iri, KX.sourceFile, required=False)
         return ObjectSpec(
-            object=self.lit(iri, KX.name), kind=kinds[0], pose=self.matrix(iri, KX.pose),
+            object=self.lit(iri, KX.name), kind=kind, pose=self.matrix(iri, KX.pose),
             mass=self.float_(iri, KX.mass, required=False), load=self.float_(iri, KX.load),
             friction=friction, travel=self.float_(iri, KX.travel, required=False),
             mesh=self.lit(iri, KX.mesh, required=False),
