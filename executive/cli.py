@@ -536,7 +536,7 @@ def _learn(args: argparse.Namespace) -> int:
     import os
     import shutil
 
-    from knowexec.executive.learn import replace_folder
+    from knowexec.knowledge.folders import replaced_folder
 
     staged = out.parent / f".{out.name}.learning-{os.getpid()}"     # learned, checked, then moved into place
     shutil.rmtree(staged, ignore_errors=True)
@@ -545,7 +545,7 @@ def _learn(args: argparse.Namespace) -> int:
     try:
         outcome = learner.learn(request)
         with _open_kb(args, lock_wait=LOCK_WAIT_WRITE) as kb:
-            with replace_folder(staged, out):           # back to the earlier folder if the load fails
+            with replaced_folder(staged, out):           # back to the earlier folder if the load fails
                 reports = kb.load([out / outcome.task_file.relative_to(staged)])   # with the preflight
     finally:
         shutil.rmtree(staged, ignore_errors=True)

@@ -14,10 +14,8 @@ segment- and task-level specs with their model files into a folder, which is the
 """
 from __future__ import annotations
 
-import contextlib
-import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -114,29 +112,6 @@ def read_demonstrations(root: Path, say: Callable[[str], None]) -> list[Any]:
         demos.append(read_demonstration(folder, load_images=True))
         say(f"read {folder} ({demos[-1].n_samples} samples, {len(demos[-1].images)} images)")
     return demos
-
-
-# ----------------------------------------------------------------------------- writing
-
-@contextlib.contextmanager
-def replace_folder(tmp: Path, out: Path) -> Iterator[None]:
-    """Move the finished ``tmp`` folder to ``out`` for the ``with`` block (which loads it); an
-    earlier ``out`` is kept aside and comes back if the block fails, else it is deleted."""
-    old = out.with_name(f".{out.name}.old-{time.time_ns()}") if out.exists() else None
-    if old is not None:
-        out.rename(old)
-    else:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    tmp.rename(out)
-    try:
-        yield
-    except BaseException:
-        shutil.rmtree(out, ignore_errors=True)
-        if old is not None:
-            old.rename(out)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------- dough rolling

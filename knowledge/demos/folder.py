@@ -4,9 +4,7 @@ truth read apart, and the demonstration folders under a root listed."""
 from __future__ import annotations
 
 import json
-import os
 import re
-import secrets
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
@@ -14,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ..folders import fresh_dir, swap_into_place
 from .checks import (
     _check_images, _check_increasing, _check_labels, _check_metadata, _check_rate, _check_series,
     _is_number, _jsonable, _short,
@@ -73,13 +72,13 @@ def write_demonstration(folder: str | Path, demo: Demonstration,
                                      " refusing to replace it", hint="write to another folder")
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
-        tmp = _fresh_dir(folder.parent, f".{folder.name}.", ".tmp")
+        tmp = fresh_dir(folder.parent, f".{folder.name}.", ".tmp")
     except OSError as exc:
         raise DemonstrationError(folder, f"cannot be created: {exc.strerror or exc}",
                                  hint="check the path and write permission") from None
     try:
         _write_contents(tmp, demo, meta, labels)
-        _move_into_place(tmp, folder)
+        swap_into_place(tmp, folder)
     except OSError as exc:
         raise DemonstrationError(folder, f"could not be written: {exc.strerror or exc}",
                                  hint="check free disk space and write permission; nothing"
@@ -88,32 +87,6 @@ def write_demonstration(folder: str | Path, demo: Demonstration,
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return folder
-
-
-def _fresh_dir(parent: Path, prefix: str, suffix: str) -> Path:
-    """A new, empty folder (created with the umask's permissions, unlike mkdtemp's 0700)."""
-    while True:
-        p = parent / f"{prefix}{secrets.token_hex(4)}{suffix}"
-        try:
-            p.mkdir()
-            return p
-        except FileExistsError:
-            continue
-
-
-def _move_into_place(tmp: Path, folder: Path) -> None:
-    if not folder.exists():
-        os.rename(tmp, folder)
-        return
-    old = _fresh_dir(folder.parent, f".{folder.name}.", ".old")
-    os.rmdir(old)
-    os.rename(folder, old)
-    try:
-        os.rename(tmp, folder)
-    except OSError:
-        os.rename(old, folder)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def _metadata_json(demo: Demonstration, meta: dict[str, Any]) -> str:
