@@ -380,7 +380,7 @@ def _print_demonstrable(tasks: set[str]) -> None:
 
 def _kb_show(kb, args) -> int:
     from knowexec.executive.tree import build_tree, render
-    from knowexec.knowledge.loader import dump_spec_yaml
+    from knowexec.knowledge.dump import dump_spec_yaml
 
     task = kb.task(args.task)
     print(render(build_tree(task), task))

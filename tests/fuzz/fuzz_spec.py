@@ -160,7 +160,8 @@ def write_case(case: tuple[str, bytes], folder: Path, name: str = "case.yaml") -
 
 def check(case: tuple[str, bytes], folder: Path) -> str:
     from knowexec.executive.vocabulary import default_vocabulary
-    from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file
+    from knowexec.knowledge.dump import dump_spec_yaml
+    from knowexec.knowledge.loader import load_spec_file
 
     path = write_case(case, folder)
 

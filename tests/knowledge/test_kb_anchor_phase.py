@@ -6,7 +6,8 @@ import pytest
 from kb_helpers import SEGMENT
 from knowexec.executive.vocabulary import default_vocabulary
 from knowexec.knowledge.errors import SpecError
-from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file, load_task_file
+from knowexec.knowledge.dump import dump_spec_yaml
+from knowexec.knowledge.loader import load_spec_file, load_task_file
 from knowexec.knowledge.rdf import specs_to_graph, task_from_rdf
 
 VOCAB = default_vocabulary()

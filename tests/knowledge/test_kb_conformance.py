@@ -5,7 +5,8 @@ import pytest
 
 from kb_helpers import PANCAKE
 from knowexec.knowledge.gmm import read_lasa_gmm
-from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file
+from knowexec.knowledge.dump import dump_spec_yaml
+from knowexec.knowledge.loader import load_spec_file
 from knowexec.knowledge.rdf import file_graph_iri, graph_to_specs, specs_to_graph
 from knowexec.knowledge.store import KnowledgeBase
 from knowexec.executive.vocabulary import default_vocabulary

@@ -6,7 +6,8 @@ import pytest
 
 from kb_helpers import SEGMENT, TABLE_2_3
 from knowexec.knowledge.errors import KnowledgeError, SpecError
-from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file, load_task_file, parse_condition
+from knowexec.knowledge.dump import dump_spec_yaml
+from knowexec.knowledge.loader import load_spec_file, load_task_file, parse_condition
 from knowexec.knowledge.spec import Condition, ObjectSpec, SegmentSpec, TaskSpec
 from knowexec.executive.vocabulary import default_vocabulary
 

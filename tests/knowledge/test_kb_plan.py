@@ -10,7 +10,8 @@ from rdflib import Graph
 from kb_helpers import SHIPPED
 from knowexec.executive.vocabulary import default_vocabulary
 from knowexec.knowledge.errors import SpecError
-from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file, load_task_file
+from knowexec.knowledge.dump import dump_spec_yaml
+from knowexec.knowledge.loader import load_spec_file, load_task_file
 from knowexec.knowledge.rdf import spec_to_graph, task_from_rdf
 from knowexec.knowledge.spec import Condition, Limits, PlanNode, task_plan
 from knowexec.knowledge.store import KnowledgeBase

@@ -8,7 +8,8 @@ import pytest
 from rdflib import RDF, RDFS, Graph, URIRef
 
 from kb_helpers import SEGMENT, SHIPPED
-from knowexec.knowledge.loader import dump_spec_yaml, load_spec_file
+from knowexec.knowledge.dump import dump_spec_yaml
+from knowexec.knowledge.loader import load_spec_file
 from knowexec.knowledge.rdf import (
     DUL, KX, OBJECT_CLASSES, PLAN_CLASSES, SOMA, file_graph_iri, graph_to_specs,
     object_from_rdf, object_iri, segment_from_rdf, spec_iri, spec_to_graph, specs_to_graph,
