@@ -106,12 +106,18 @@ class Command:
     controller computes) and refuses a command without them. ``orientation`` is the TCP rotation a
     primitive asks the robot to hold (a force primitive that also steers the tool's
     orientation; None: the robot's adapter holds the orientation the segment started with).
+    A hand takes ``hand_q`` (joint position targets, PD with gravity compensation),
+    ``hand_torques`` (joint torques over gravity compensation) and ``hand_pose`` (the palm
+    pose it is driven to); a hand world holds each until a command brings it again.
     """
 
     force: np.ndarray = field(default_factory=lambda: np.zeros(3))   # (3,) N
     joint_torques: np.ndarray | None = None                         # (n,) N m
     velocity: np.ndarray | None = None                               # (3,) m/s
     orientation: np.ndarray | None = None                            # (3, 3) desired TCP rotation (world)
+    hand_q: np.ndarray | None = None                                 # (12,) hand joint position targets (rad)
+    hand_torques: np.ndarray | None = None                           # (12,) hand joint torques (N m)
+    hand_pose: np.ndarray | None = None                              # (4, 4) palm pose target (world)
 
 
 @dataclass(frozen=True)
