@@ -1,0 +1,237 @@
+"""Point clouds with normals of a graspable object, in the object frame (what HFTS plans on).
+
+* ``surface_cloud``: points sampled uniformly over the whole surface, normals of the faces
+  they lie on (outward).
+* ``cloud_for_planning``: a whole-surface cloud with roughly even spacing (a Poisson-disk
+  sample), about area / spacing^2 points; at the default 4 mm spacing the six test objects
+  get bottle1 ~2570, bottle2 ~4030, jug ~5600, rivella ~2650, milk ~4400, spray ~3550
+  (the seed's Fig. 14 counts 2273-3207 fingertip units *after* its curvature filter).
+* ``camera_cloud``: what a depth camera sees from one side (a partial view): one ray per
+  pixel through its centre, the first hit on the mesh, depth noise, normals estimated
+  from the noisy points.
+
+Camera conventions (as ``world/camera.py``): ``camera_pose`` is the 4x4 transform
+camera -> object frame; its rotation's columns are the camera axes, x to the right of the
+image, y down, z along the optical axis (OpenCV). Pixel (u, v) = (column, row), centre of
+pixel [r, c] at (c, r), principal point at the image centre ((W - 1) / 2, (H - 1) / 2),
+square pixels, ``fov`` is the horizontal field of view.
+
+Depth noise model: the axial (depth) noise of a structured-light Kinect (v1) measured by
+Nguyen, Izadi and Lovell, "Modeling Kinect Sensor Noise for Improved 3D Reconstruction and
+Tracking" (3DIMPVT 2012, eq. for surface angles below 60 deg):
+sigma_z(z) = 0.0012 + 0.0019 (z - 0.4)^2 m (1.2 mm at 0.5 m). The noise moves each point
+along its pixel's ray (the depth z is perturbed, the pixel stays); the lateral noise
+(~1 pixel) and depth quantisation are not modelled. A RealSense-like stereo sensor is the
+same form with other numbers (``DepthNoise``).
+
+Normals of a camera cloud: PCA over the k nearest neighbours (scipy's cKDTree), the
+eigenvector of the smallest eigenvalue, oriented toward the camera.
+
+Ray casting is done by hand (projection of each front-facing triangle's bounding box to
+the pixels it may cover, then an exact Moller-Trumbore test per candidate pair) because
+trimesh's ray module without embree needs rtree, which is not a dependency.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from knowexec.transforms import as_rigid
+from knowexec.world.objects import GraspObject
+
+
+class PointCloudError(ValueError):
+    """A request for a cloud that cannot be made (bad counts, a camera that sees nothing)."""
+
+
+@dataclass(frozen=True)
+class PointCloud:
+    """Points on an object's surface with unit normals, in the object frame."""
+
+    points: np.ndarray      # (n, 3) m
+    normals: np.ndarray     # (n, 3) unit, outward (surface) / toward the camera (camera)
+    source: str             # how it was made, e.g. "surface:bottle1" or "camera:bottle1"
+
+    def __post_init__(self) -> None:
+        p, n = np.asarray(self.points), np.asarray(self.normals)
+        if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape:
+            raise PointCloudError(f"a point cloud needs points and normals of shape (n, 3), got "
+                                  f"{p.shape} and {n.shape}")
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+@dataclass(frozen=True)
+class DepthNoise:
+    """Axial depth noise sigma(z) = constant + quadratic * (z - reference)^2 (metres)."""
+
+    constant: float
+    quadratic: float
+    reference: float = 0.0
+
+    def sigma(self, depth: np.ndarray) -> np.ndarray:
+        return self.constant + self.quadratic * (np.asarray(depth) - self.reference) ** 2
+
+
+#: Nguyen, Izadi, Lovell 2012: Kinect v1 axial noise (see the module docstring).
+KINECT_V1 = DepthNoise(0.0012, 0.0019, 0.4)
+#: No noise at all (exact first hits).
+NO_NOISE = DepthNoise(0.0, 0.0, 0.0)
+
+
+def _mesh_and_name(obj_or_mesh: GraspObject | trimesh.Trimesh) -> tuple[trimesh.Trimesh, str]:
+    if isinstance(obj_or_mesh, GraspObject):
+        return obj_or_mesh.mesh, obj_or_mesh.name
+    if isinstance(obj_or_mesh, trimesh.Trimesh):
+        return obj_or_mesh, "mesh"
+    raise TypeError(f"expected a GraspObject or a trimesh.Trimesh, got {type(obj_or_mesh).__name__}")
+
+
+def surface_cloud(obj_or_mesh: GraspObject | trimesh.Trimesh, n_points: int, *,
+                  seed: int) -> PointCloud:
+    """``n_points`` points sampled uniformly by area over the whole surface; each normal is
+    its face's (outward for a closed mesh)."""
+    mesh, name = _mesh_and_name(obj_or_mesh)
+    if n_points < 1:
+        raise PointCloudError(f"n_points must be >= 1, got {n_points}")
+    points, faces = trimesh.sample.sample_surface(mesh, int(n_points), seed=seed)
+    return PointCloud(np.asarray(points), np.asarray(mesh.face_normals[faces]), f"surface:{name}")
+
+
+def cloud_for_planning(obj: GraspObject | trimesh.Trimesh, *, seed: int,
+                       spacing: float = 0.004) -> PointCloud:
+    """A whole-surface cloud with roughly even spacing: a Poisson-disk sample (no two points
+    closer than ~0.55 spacing) with about area / spacing^2 points (within ~10 %)."""
+    mesh, name = _mesh_and_name(obj)
+    if not spacing > 0:
+        raise PointCloudError(f"spacing must be > 0 m, got {spacing}")
+    target = mesh.area / spacing ** 2
+    # A saturated Poisson-disk sample has n ~ c / r^2 points: one sample at a first guess of
+    # the radius, then one at the radius that scales its count to the target.
+    radius = 0.55 * spacing
+    for _ in range(2):
+        points, faces = trimesh.sample.sample_surface_even(mesh, int(4 * target) + 16,
+                                                           radius=radius, seed=seed)
+        radius *= np.sqrt(len(points) / target)
+    return PointCloud(np.asarray(points), np.asarray(mesh.face_normals[faces]),
+                      f"planning:{name}:{spacing:g}")
+
+
+def camera_looking_at(target: np.ndarray, distance: float, azimuth: float,
+                      elevation: float) -> np.ndarray:
+    """The 4x4 pose (camera -> object frame) of a camera at ``distance`` from ``target``,
+    seen from direction (azimuth about z from +x, elevation above the x-y plane; radians),
+    its optical axis through the target and the image's up toward +z."""
+    target = np.asarray(target, float)
+    if not distance > 0:
+        raise PointCloudError(f"the camera distance must be > 0 m, got {distance}")
+    direction = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                          np.sin(elevation)])
+    eye = target + distance * direction
+    z = -direction
+    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.999 else np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, y, z])
+    pose[:3, 3] = eye
+    return pose
+
+
+def camera_cloud(obj_or_mesh: GraspObject | trimesh.Trimesh, camera_pose: np.ndarray, *,
+                 width: int = 320, height: int = 240, fov: float = np.radians(58.0),
+                 depth_noise: DepthNoise = KINECT_V1, k_normals: int = 16,
+                 seed: int) -> PointCloud:
+    """The partial cloud a depth camera at ``camera_pose`` sees: the first hit of each
+    pixel's ray, its depth perturbed by ``depth_noise``, normals by PCA over ``k_normals``
+    neighbours oriented toward the camera; points and normals in the object frame.
+    Defaults: a Kinect-v1-like 58 deg horizontal field of view at 320 x 240."""
+    mesh, name = _mesh_and_name(obj_or_mesh)
+    pose = as_rigid(camera_pose, "camera_pose")
+    if width < 1 or height < 1 or not 0 < fov < np.pi:
+        raise PointCloudError(f"camera: width and height must be >= 1 and 0 < fov < pi, got "
+                              f"{width} x {height}, fov {fov}")
+    rotation, eye = pose[:3, :3], pose[:3, 3]
+    focal = (width / 2.0) / np.tan(fov / 2.0)
+    cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
+    depth, u, v = _first_hits(mesh, rotation, eye, focal, cx, cy, width, height)
+    if len(depth) < max(3, k_normals):
+        raise PointCloudError(f"the camera sees {len(depth)} points of {name}: point it at the "
+                              f"object (camera_looking_at) or come closer")
+    rng = np.random.default_rng(seed)
+    noisy = depth + depth_noise.sigma(depth) * rng.standard_normal(len(depth))
+    rays = np.column_stack([(u - cx) / focal, (v - cy) / focal, np.ones(len(u))])
+    cam_points = rays * noisy[:, None]
+    normals = _pca_normals(cam_points, k_normals)
+    towards = np.einsum("ij,ij->i", normals, -cam_points) < 0
+    normals[towards] *= -1.0
+    points = cam_points @ rotation.T + eye
+    return PointCloud(points, normals @ rotation.T, f"camera:{name}")
+
+
+def _first_hits(mesh: trimesh.Trimesh, rotation: np.ndarray, eye: np.ndarray, focal: float,
+                cx: float, cy: float, width: int, height: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Depth (camera z) and pixel (u, v) of the first hit of each pixel ray that hits."""
+    verts = (np.asarray(mesh.vertices) - eye) @ rotation       # camera frame
+    if verts[:, 2].min() <= 1e-3:
+        raise PointCloudError("part of the object is behind or at the camera: place the camera "
+                              "outside the object, looking at it")
+    tri = verts[mesh.faces]                                        # (f, 3, 3)
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    front = np.einsum("ij,ij->i", normals, tri[:, 0]) < 0          # facing the camera
+    tri = tri[front]
+    uu = focal * tri[..., 0] / tri[..., 2] + cx
+    vv = focal * tri[..., 1] / tri[..., 2] + cy
+    u0 = np.clip(np.ceil(uu.min(1)), 0, width - 1).astype(np.int64)
+    u1 = np.clip(np.floor(uu.max(1)), 0, width - 1).astype(np.int64)
+    v0 = np.clip(np.ceil(vv.min(1)), 0, height - 1).astype(np.int64)
+    v1 = np.clip(np.floor(vv.max(1)), 0, height - 1).astype(np.int64)
+    inside = (uu.max(1) >= 0) & (uu.min(1) <= width - 1) & (vv.max(1) >= 0) & (vv.min(1) <= height - 1)
+    nu = np.where(inside, np.maximum(u1 - u0 + 1, 0), 0)
+    nv = np.where(inside, np.maximum(v1 - v0 + 1, 0), 0)
+    counts = nu * nv
+    if counts.sum() == 0:
+        return np.empty(0), np.empty(0), np.empty(0)
+    t_idx = np.repeat(np.arange(len(tri)), counts)
+    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    pu = u0[t_idx] + local % nu[t_idx]
+    pv = v0[t_idx] + local // nu[t_idx]
+    d = np.column_stack([(pu - cx) / focal, (pv - cy) / focal, np.ones(len(pu))])
+    a, b, c = tri[t_idx, 0], tri[t_idx, 1], tri[t_idx, 2]
+    # Moller-Trumbore from the camera centre (the origin) along d; d_z = 1, so t is depth.
+    e1, e2 = b - a, c - a
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-18
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = -a
+    bu = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    bv = np.einsum("ij,ij->i", d, q) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (bu >= 0) & (bv >= 0) & (bu + bv <= 1) & (t > 0)
+    pixel = (pv * width + pu)[hit]
+    t = t[hit]
+    order = np.lexsort((t, pixel))
+    pixel, t = pixel[order], t[order]
+    first = np.ones(len(pixel), dtype=bool)
+    first[1:] = pixel[1:] != pixel[:-1]
+    pixel, t = pixel[first], t[first]
+    return t, (pixel % width).astype(float), (pixel // width).astype(float)
+
+
+def _pca_normals(points: np.ndarray, k: int) -> np.ndarray:
+    """Unit normals: the least-variance direction of each point's k nearest neighbours."""
+    k = min(k, len(points))
+    _, idx = cKDTree(points).query(points, k=k)
+    nb = points[idx]                                               # (n, k, 3)
+    centred = nb - nb.mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", centred, centred)
+    _, vecs = np.linalg.eigh(cov)
+    return np.ascontiguousarray(vecs[:, :, 0])
