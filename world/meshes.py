@@ -107,15 +107,22 @@ def sdf_tube(path: np.ndarray, radius: float, y_scale: float = 1.0) -> SDF:
     ab = b - a
     ab2 = np.einsum("ij,ij->i", ab, ab)
 
+    margin = 0.02                                  # beyond any blend radius used with it
+    lo = path.min(axis=0) - radius * max(y_scale, 1.0) - margin
+    hi = path.max(axis=0) + radius * max(y_scale, 1.0) + margin
+
     def f(p: np.ndarray) -> np.ndarray:
-        q = p / [1.0, y_scale, 1.0]
-        out = np.empty(len(q))
+        near = np.all((p >= lo) & (p <= hi), axis=1)
+        out = np.full(len(p), margin)              # far from the tube: only "outside" matters
+        q = p[near] / [1.0, y_scale, 1.0]
+        dist = np.empty(len(q))
         for s in range(0, len(q), 20000):          # chunks keep the (n, m, 3) block small
             qs = q[s:s + 20000, None, :]
             t = np.clip(np.einsum("nmk,mk->nm", qs - a, ab) / ab2, 0.0, 1.0)
             d = qs - (a + t[..., None] * ab)
-            out[s:s + 20000] = np.sqrt(np.einsum("nmk,nmk->nm", d, d).min(axis=1))
-        return out - radius
+            dist[s:s + 20000] = np.sqrt(np.einsum("nmk,nmk->nm", d, d).min(axis=1))
+        out[near] = dist - radius
+        return out
     return f
 
 

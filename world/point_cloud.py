@@ -3,9 +3,12 @@
 * ``surface_cloud``: points sampled uniformly over the whole surface, normals of the faces
   they lie on (outward).
 * ``cloud_for_planning``: a whole-surface cloud with roughly even spacing (a Poisson-disk
-  sample), about area / spacing^2 points; at the default 4 mm spacing the six test objects
-  get bottle1 ~2570, bottle2 ~4030, jug ~5600, rivella ~2650, milk ~4400, spray ~3550
-  (the seed's Fig. 14 counts 2273-3207 fingertip units *after* its curvature filter).
+  sample), about area / spacing^2 points; at the default 4 mm spacing (seed 0) the six
+  test objects get bottle1 2565, bottle2 3903, jug 5515, rivella 2579, milk 4332, spray
+  3449 points (the seed's Fig. 14 counts 2273-3207 fingertip units *after* its curvature
+  filter; HFTS's eq. 1 keeps 2173, 3482, 4509, 2236, 2833, 2686 of these). The jug is a
+  real 1.5 l jug and so larger than the seed's (2671 units): pass a larger spacing to match.
+* ``thin_cloud``: at most one point per ``spacing`` cube, for dense camera clouds.
 * ``camera_cloud``: what a depth camera sees from one side (a partial view): one ray per
   pixel through its centre, the first hit on the mesh, depth noise, normals estimated
   from the noisy points.
@@ -235,3 +238,20 @@ def _pca_normals(points: np.ndarray, k: int) -> np.ndarray:
     cov = np.einsum("nki,nkj->nij", centred, centred)
     _, vecs = np.linalg.eigh(cov)
     return np.ascontiguousarray(vecs[:, :, 0])
+
+
+def thin_cloud(cloud: PointCloud, spacing: float) -> PointCloud:
+    """At most one point per cube of side ``spacing`` (the point nearest its cube's mean),
+    normals kept: a dense camera cloud brought to a planning density (a 320 x 240 view at
+    0.5 m has ~1.7 mm between points)."""
+    if not spacing > 0:
+        raise PointCloudError(f"spacing must be > 0 m, got {spacing}")
+    cells = np.floor(cloud.points / spacing).astype(np.int64)
+    _, cell, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    cell = cell.ravel()
+    means = np.column_stack([np.bincount(cell, cloud.points[:, k]) for k in range(3)]) / counts[:, None]
+    off = np.linalg.norm(cloud.points - means[cell], axis=1)
+    order = np.lexsort((off, cell))
+    first = order[np.r_[True, cell[order][1:] != cell[order][:-1]]]
+    keep = np.sort(first)
+    return PointCloud(cloud.points[keep], cloud.normals[keep], f"{cloud.source}|thin:{spacing:g}")

@@ -17,6 +17,7 @@ from knowexec.world.point_cloud import (
     camera_looking_at,
     cloud_for_planning,
     surface_cloud,
+    thin_cloud,
 )
 
 R, H = 0.04, 0.20          # the test cylinder: radius, height (bottom centre at the origin)
@@ -163,3 +164,17 @@ def test_camera_errors_name_the_problem(cylinder):
         camera_cloud(cylinder, aside, seed=0)
     with pytest.raises(PointCloudError, match="n_points"):
         surface_cloud(cylinder, 0, seed=0)
+
+
+def test_thinning_a_camera_cloud_keeps_one_measured_point_per_cube(bottle):
+    pose = camera_looking_at(np.array([0.0, 0.0, 0.1]), 0.5, 0.3, 0.3)
+    dense = camera_cloud(bottle, pose, seed=0)
+    thin = thin_cloud(dense, 0.004)
+    assert len(thin) < 0.5 * len(dense)
+    rows = {tuple(p) for p in dense.points}
+    assert all(tuple(p) in rows for p in thin.points)                    # a subset, normals kept
+    cells = np.floor(thin.points / 0.004).astype(int)
+    assert len(np.unique(cells, axis=0)) == len(thin)                    # one per cube
+    gap, _ = cKDTree(thin.points).query(dense.points)
+    assert gap.max() < 0.004 * np.sqrt(3)                                # nothing left uncovered
+    assert thin.source.endswith("|thin:0.004")
