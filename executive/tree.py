@@ -321,6 +321,11 @@ class RepeatUntil(Decorator):
                 return status
             run.world.perceive()                       # back home: look again before deciding
             tick.obs = run.world.observe()
+            areas = {n: round(float(o.area), 6) for n, o in (tick.obs.objects or {}).items() if o.area is not None}
+            if areas:
+                run.trace.event(tick.obs.t, "perceived", f"cycle {self.iteration}: perceived "
+                                + ", ".join(f"{n} area {a * 1e4:.0f} cm^2" for n, a in areas.items()),
+                                cycle=self.iteration, area=areas, path=self.path)
             try:
                 holds = self._check(tick.obs, {}, None)
             except ConditionError as exc:

@@ -54,8 +54,6 @@ what the recording's sensor reads, which is what the dough exerts on the pin).
 """
 from __future__ import annotations
 
-import os
-import secrets
 import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -64,6 +62,7 @@ from typing import Any
 
 import numpy as np
 
+from knowexec.knowledge.folders import fresh_dir, swap_into_place
 from knowexec.knowledge.gmm import write_lasa_gmm
 from knowexec.knowledge.yamlfile import dump_all
 from knowexec.transforms import rpy_to_matrix
@@ -75,6 +74,9 @@ from .types import LearnerInputError, SegmentedDemo
 
 AXES = ("x", "y", "z")
 SEED_THRESHOLD = 0.002          # m, Table 2.3's reaching threshold
+FLOOR_MARGIN = 0.002            # m below the lowest demonstrated height a pressing segment may go
+CLEARANCE_STEP = 0.01           # m between the horizontal distances of a learned clearance
+CLEARANCE_MARGIN = 0.005        # m below the lowest demonstrated height at that distance
 
 
 @dataclass(frozen=True)
@@ -217,7 +219,7 @@ def learn_dough_task(demos: Sequence[SegmentedDemo], transitions: Sequence[np.nd
         limits, cycles = _task_limits(demos, pass_list)
         task_data = _task_data(task_name, segments, direction, phases, stop, limits, cycles, params)
         (tmp / f"{task_name}.yaml").write_text(_yaml(task_data), encoding="utf-8")
-        _move_into_place(tmp, out_dir, overwrite)
+        swap_into_place(tmp, out_dir)                 # out_dir was checked by _check_inputs
     except OSError as exc:
         raise LearnerInputError(f"{out_dir} could not be written: {exc.strerror or exc}; check free disk "
                                 "space and write permission (nothing was written)") from None
@@ -382,6 +384,10 @@ def _learn_segment(demos, seg_id, role, state, insts, fc: sq.FrameChoice, pos, f
     # the demonstrated speeds (never faster than the person; a contact approached as slowly)
     parameters = {"stiffness": [float(params.k_max)] * 3, "max_stiffness": float(params.k_max),
                   **_speeds(demos, insts, pa, frames, contact is not None, free=not c.force_axes)}
+    if 2 in c.force_axes:
+        parameters["floor_height"] = _floor_height(demos, insts, frames)
+    if contact is not None and not c.force_axes:
+        parameters["clearance"] = _clearance(demos, insts, pa, frames)
     (folder / f"{role}.yaml").write_text(_yaml(_segment_data(seg, models, parameters)), encoding="utf-8")
     return seg, force_rows
 
@@ -422,6 +428,31 @@ def _speeds(demos, insts, p_a: np.ndarray, frames, contact: bool, free: bool) ->
         out["approach_speed"] = _num(max(0.01, 1.2 * v_f))
         out["approach_radius"] = _num(max(0.02, 1.5 * float(np.median(dist))))
     return out
+
+
+def _clearance(demos, insts, p_a: np.ndarray, frames) -> list[list[float]]:
+    """``clearance`` of a segment that ends in contact: at horizontal distances r = 0, 1, 2, ...
+    cm from the attractor (up to the farthest demonstrated), the lowest height above it of
+    any demonstrated sample at least that far away, less ``CLEARANCE_MARGIN`` (so the
+    executed approach is never lower, that far out, than the person ever was)."""
+    e = np.concatenate([(demos[i.demo].data[i.start:i.stop, 0:3] - f[:3, 3]) @ f[:3, :3] - p_a
+                        for i, f in zip(insts, frames)])
+    r, z = np.hypot(e[:, 0], e[:, 1]), e[:, 2]
+    order = np.argsort(r)[::-1]
+    lowest_beyond = np.minimum.accumulate(z[order])[::-1]      # min of z over samples with r' >= r
+    r_sorted = r[order][::-1]
+    grid = np.arange(0.0, float(r.max()), CLEARANCE_STEP)
+    at = np.searchsorted(r_sorted, grid, side="left")
+    return [[_num(g), _num(float(lowest_beyond[k]) - CLEARANCE_MARGIN)] for g, k in zip(grid, at)]
+
+
+def _floor_height(demos, insts, frames) -> float:
+    """``floor_height`` of a segment pressing along the table normal: the lowest height of the
+    tool above the table (the frame's z) over the instances, less ``FLOOR_MARGIN``: the pin
+    is never let lower than the thinnest demonstrated sheet allowed."""
+    lowest = min(float(((demos[i.demo].data[i.start:i.stop, 0:3] - f[:3, 3]) @ f[:3, 2]).min())
+                 for i, f in zip(insts, frames))
+    return _num(lowest - FLOOR_MARGIN)
 
 
 def _rotvec(r: np.ndarray) -> np.ndarray:
@@ -507,35 +538,11 @@ def _yaml(data: dict[str, Any]) -> str:
 # ----------------------------------------------------------------------------- files
 
 def _fresh_dir(out_dir: Path) -> Path:
-    parent = out_dir.parent
     try:
-        parent.mkdir(parents=True, exist_ok=True)
-        while True:
-            p = parent / f".{out_dir.name}.{secrets.token_hex(4)}.tmp"
-            try:
-                p.mkdir()
-                return p
-            except FileExistsError:
-                continue
+        return fresh_dir(out_dir.parent, f".{out_dir.name}.", ".tmp")
     except OSError as exc:
         raise LearnerInputError(f"{out_dir} cannot be created: {exc.strerror or exc}; check the path and "
                                 "write permission") from None
-
-
-def _move_into_place(tmp: Path, out_dir: Path, overwrite: bool) -> None:
-    if not out_dir.exists():
-        os.rename(tmp, out_dir)
-        return
-    if not overwrite:
-        raise LearnerInputError(f"{out_dir} already exists; pass overwrite (--overwrite) to replace it")
-    old = out_dir.parent / f".{out_dir.name}.{secrets.token_hex(4)}.old"
-    os.rename(out_dir, old)
-    try:
-        os.rename(tmp, out_dir)
-    except OSError:
-        os.rename(old, out_dir)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------- for people

@@ -103,6 +103,19 @@ class CDSMotionParameters:
       contact slows down along a slope (``approach_speed / approach_radius``, 1/s) and touches
       at the speed it was demonstrated to (a pin arriving at 0.7 m/s instead of 0.15 m/s meets
       the dough with ~5x the impact force);
+    * ``floor_height`` (m, ``None``: no floor) and ``floor_stiffness`` (N/m): while the object
+      frame's z is a force axis, the least height of the tool above the object frame's origin
+      (a pin's centre above the table). Below it a one-sided spring-damper,
+      ``F_z >= k_floor (h_floor - h) - D_floor h'``, overrides a downward push, and just above it
+      a fast descent is braked (``CDSMotion._hold_floor``): a pin rolled off the far end of the
+      dough is caught above the table instead of driven into it by the feed-forward force
+      (the learner sets it from the lowest demonstrated height);
+    * ``clearance`` (``[[r, h], ...]``, r increasing, m): the least height ``h`` of the desired
+      point above the attractor (object z) at horizontal distance ``r`` from it, linearly
+      interpolated (no floor beyond the last ``r``): the learned field may cut the corner of a
+      demonstrated approach ("above the start, then down") and touch an obstacle the person
+      went over; with a clearance it stays as high as the person ever was that far away (the
+      learner sets it for a segment that ends in contact, from its demonstrations);
     * ``query_period`` (s): how often the models are queried when their files give no ``dt``.
     * ``model_frame``: ``auto`` (the attractor's frame for LASA-layout CDS files, the
       object's otherwise), ``object`` or ``attractor``: the frame of the CDS's e.
@@ -124,6 +137,9 @@ class CDSMotionParameters:
     query_period: float = 0.004
     approach_speed: float = 0.0
     approach_radius: float = 0.0
+    floor_height: float | None = None
+    floor_stiffness: float = 5000.0
+    clearance: tuple[tuple[float, float], ...] = ()
     model_frame: Literal["auto", "object", "attractor"] = "auto"
 
     def __post_init__(self) -> None:
@@ -131,7 +147,14 @@ class CDSMotionParameters:
         for name in ("max_stiffness", "damping_floor", "damping_ratio", "approach_speed", "approach_radius"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {getattr(self, name)!r}")
-        for name in ("nominal_mass", "rotational_stiffness", "rotational_damping", "max_speed", "max_angular_speed", "converge_radius",
+        if self.floor_height is not None and not math.isfinite(self.floor_height):
+            raise ValueError(f"floor_height must be a finite number (m) or absent, got {self.floor_height!r}")
+        r = [c[0] for c in self.clearance]
+        if any(not (math.isfinite(a) and math.isfinite(b)) for a, b in self.clearance) or \
+                any(b <= a for a, b in zip(r, r[1:])) or (r and r[0] < 0.0):
+            raise ValueError("clearance needs [r, h] pairs of finite numbers with r >= 0 increasing, got "
+                             f"{[list(c) for c in self.clearance]}")
+        for name in ("nominal_mass", "floor_stiffness", "rotational_stiffness", "rotational_damping", "max_speed", "max_angular_speed", "converge_radius",
                      "attractor_gain", "min_rate", "max_lead", "query_period"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise ValueError(f"{name} must be a finite number > 0, got {getattr(self, name)!r}")
@@ -246,6 +269,8 @@ def select_phase(models: list[AxisModel], phase: int | None) -> list[AxisModel]:
 
 #: The arm's task-space inertia (for the damping) is computed every this many queries.
 INERTIA_EVERY = 25
+FLOOR_BAND = 0.01        # m above floor_height where a fast descent is braked
+FLOOR_SPEED = 0.05       # m/s: the descent the brake lets through
 
 SIGNALS = ("ds_speed", "stiffness_x", "stiffness_y", "stiffness_z", "force_ff_x", "force_ff_y", "force_ff_z",
            "position_error", "angle_error")
@@ -276,6 +301,7 @@ class CDSMotion:
         self._p_a = np.array(attractor[:3, 3], dtype=float)
         self._r_a = np.array(attractor[:3, :3], dtype=float)
         self._r_obj = np.array(object_pose[:3, :3], dtype=float)
+        self._o_obj = np.array(object_pose[:3, 3], dtype=float)
         self.ds = CoupledDS(cds, params.convergence()) if cds is not None else None
         layout = self.ds.layout if self.ds is not None else "rotvec"
         self.layout = layout
@@ -287,6 +313,9 @@ class CDSMotion:
         self.force_models = select_phase([m for m in axis_models if m.kind == "force"], phase)
         self.force_axes = tuple(sorted({a for m in self.force_models for a in m.outputs}))
         self._free = np.array([0.0 if a in self.force_axes else 1.0 for a in range(3)])
+        self._floor = params.floor_height if 2 in self.force_axes else None
+        self._clear_r = np.array([c[0] for c in params.clearance])
+        self._clear_h = np.array([c[1] for c in params.clearance])
         self._world_axes = bool(np.array_equal(self._r_obj, np.eye(3)))   # skip the rotations
         self.period = float(period if period is not None else params.query_period)
         self._t: float | None = None
@@ -366,6 +395,8 @@ class CDSMotion:
         if turn > p.max_angular_speed:
             w = w * (p.max_angular_speed / turn)
         self._v_d, self._o_rate = self._r_f @ v, w
+        if self._clear_r.size:
+            self._v_d = self._slide_on_clearance(self._v_d)
         k = np.array(p.stiffness)
         for m in self.stiffness_models:
             k[list(m.outputs)] = m.gmr.predict_one(e_obj[list(m.inputs)])
@@ -404,6 +435,8 @@ class CDSMotion:
             self._next = obs.t + self.period
         if h > 0.0:
             self._x_d += self._v_d * h
+            if self._clear_r.size:
+                self._keep_clearance()
             if self._o_rate.any():
                 self._o = self._o + self._o_rate * h
                 self._r_d = self._r_a @ orientation_rotation(self._o, self.layout)
@@ -418,9 +451,61 @@ class CDSMotion:
             lead -= free * (1.0 - self.params.max_lead / run)
             self._x_d = obs.position + (lead if self._world_axes else r @ lead)
         force = self._k * lead + self._d * dv + self._f
+        if self._floor is not None:
+            self._hold_floor(obs, force)
         if not self._world_axes:
             force = r @ force
         return Command(force=force, orientation=self._r_d)
+
+    def _keep_clearance(self) -> None:
+        """The desired point no lower above the attractor than ``clearance`` at its horizontal
+        distance (object axes)."""
+        e = self._r_obj.T @ (self._x_d - self._p_a)
+        r = math.hypot(e[0], e[1])
+        if r > self._clear_r[-1]:
+            return
+        least = float(np.interp(r, self._clear_r, self._clear_h))
+        if e[2] < least:
+            e[2] = least
+            self._x_d = self._p_a + self._r_obj @ e
+
+    def _slide_on_clearance(self, v_d: np.ndarray) -> np.ndarray:
+        """On the clearance surface, a desired velocity that points below it is turned, at the
+        same speed, down the surface toward the attractor (the field slides along the
+        demonstrated envelope instead of stalling against it)."""
+        e = self._r_obj.T @ (self._x_d - self._p_a)
+        r = math.hypot(e[0], e[1])
+        if r > self._clear_r[-1] or r < 1e-6:
+            return v_d
+        least = float(np.interp(r, self._clear_r, self._clear_h))
+        if e[2] > least + 1e-4:
+            return v_d
+        k = int(np.clip(np.searchsorted(self._clear_r, r) - 1, 0, max(self._clear_r.size - 2, 0)))
+        slope = (float((self._clear_h[k + 1] - self._clear_h[k]) / (self._clear_r[k + 1] - self._clear_r[k]))
+                 if self._clear_r.size > 1 else 0.0)
+        v = self._r_obj.T @ v_d
+        inward = -(e[0] * v[0] + e[1] * v[1]) / r                 # -dr/dt
+        if v[2] >= -slope * inward:                                 # it stays above the surface
+            return v_d
+        tangent = np.array([-e[0] / r, -e[1] / r, -slope]) / math.sqrt(1.0 + slope * slope)
+        return self._r_obj @ (tangent * float(np.linalg.norm(v)))
+
+    def _hold_floor(self, obs: Observation, force: np.ndarray) -> None:
+        """The floor on the object's z (``floor_height``): within ``FLOOR_BAND`` above it a
+        descent faster than ``FLOOR_SPEED`` is braked, ``F_z += D_floor (-h' - v_floor)``; below it
+        ``F_z >= k_floor (h_floor - h) - D_floor h'`` may push up, never down; ``D_floor`` is
+        critical for ``k_floor`` on the axis' inertia. Rolling on the dough (h' ~ 0) is untouched."""
+        z = self._r_obj[:, 2]
+        h = float(z @ (obs.position - self._o_obj))
+        if h >= self._floor + FLOOR_BAND:
+            return
+        k = self.params.floor_stiffness
+        d = 2.0 * math.sqrt(k * float(self._lam[2]))
+        rate = float(z @ obs.velocity)
+        if -rate > FLOOR_SPEED:
+            force[2] += d * (-rate - FLOOR_SPEED)
+        if h < self._floor:
+            force[2] = max(force[2], k * (self._floor - h) - d * rate)
 
     def internals(self) -> dict[str, float]:
         return self._internals

@@ -116,6 +116,23 @@ def test_the_force_model_presses_on_the_force_axis(tmp_path):
     assert i["stiffness_x"] == pytest.approx(1500.0, abs=5.0)
 
 
+def test_the_floor_catches_a_push_that_finds_nothing_to_press(tmp_path):
+    """The same 20 N push with ``floor_height`` 35 mm above the table (the pin's radius is
+    25 mm): the tool stops at the floor, 1 cm above the table, and presses nothing."""
+    world = DoughTableWorld(DoughTableParams(seed=2))
+    attractor = world.arm.tool_pose().copy()
+    attractor[:3, 3] = (0.30, 0.25, 0.015)
+    primitive = CDSMotion.from_segment(_segment([_force_model(tmp_path, "force.txt", -20.0)], attractor,
+                                                attractor_gain=3.0, stiffness=(1500.0, 1500.0, 20.0),
+                                                floor_height=0.035, max_speed=0.15))   # a rolling pace
+    obs, rows = _run(world, WrenchThroughImpedance(primitive), 3.0)
+    held = rows[rows[:, 0] > 2.5]
+    assert np.all(np.abs(held[:, 3] - 0.035) < 0.003)             # at the floor, not on the table (z = 0.025)
+    assert np.max(np.abs(held[:, 6])) < 1.0                        # nothing sensed: the push was caught
+    assert rows[:, 3].min() > 0.028                                # caught 3 mm above the table on the way down
+    assert primitive.internals()["force_ff_z"] == pytest.approx(-20.0, abs=0.5)   # the model still asks 20 N
+
+
 def test_the_phase_picks_its_force_model(tmp_path):
     models = [_force_model(tmp_path, "f1.txt", -10.0, phase=1), _force_model(tmp_path, "f2.txt", -25.0, phase=2),
               _force_model(tmp_path, "f0.txt", -5.0)]
