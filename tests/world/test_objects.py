@@ -249,3 +249,17 @@ def test_several_bodies_are_kept_together_and_reported(tmp_path):
         obj = load_mesh_object(path)
     assert obj.mesh.extents == pytest.approx([0.12, 0.04, 0.04])
     assert obj.mass == pytest.approx(2 * 0.04 ** 3 * VOLUME_DENSITY)
+
+
+def test_a_file_of_several_solids_is_concatenated_and_reported(tmp_path):
+    a = trimesh.creation.box((0.04, 0.04, 0.04))
+    b = a.copy()
+    b.apply_translation((0.1, 0.0, 0.0))
+    text = (trimesh.exchange.stl.export_stl_ascii(a).replace("solid ", "solid a", 1) + "\n"
+            + trimesh.exchange.stl.export_stl_ascii(b))
+    path = tmp_path / "two_solids.stl"
+    path.write_text(text)
+    report = inspect_mesh(path)
+    assert report.warnings[0] == "2 meshes in the file were concatenated into one object"
+    assert report.bodies == 2 and report.watertight
+    assert report.mesh.extents == pytest.approx([0.14, 0.04, 0.04])
