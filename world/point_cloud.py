@@ -116,10 +116,12 @@ def cloud_for_planning(obj: GraspObject | trimesh.Trimesh, *, seed: int,
     # A saturated Poisson-disk sample has n ~ c / r^2 points: one sample at a first guess of
     # the radius, then one at the radius that scales its count to the target.
     radius = 0.55 * spacing
+    # (trimesh's sample_surface_even, without its log line for a sample it deems short)
+    candidates, faces = trimesh.sample.sample_surface(mesh, 3 * (int(4 * target) + 16), seed=seed)
     for _ in range(2):
-        points, faces = trimesh.sample.sample_surface_even(mesh, int(4 * target) + 16,
-                                                           radius=radius, seed=seed)
+        points, mask = trimesh.points.remove_close(candidates, radius)
         radius *= np.sqrt(len(points) / target)
+    faces = faces[mask]
     return PointCloud(np.asarray(points), np.asarray(mesh.face_normals[faces]),
                       f"planning:{name}:{spacing:g}")
 
