@@ -439,8 +439,8 @@ def inspect_mesh(path: str | Path, *, scale: float = 1.0) -> MeshReport:
     if isinstance(loaded, trimesh.Scene):
         parts = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
         if not parts:
-            raise MeshError(f"{path}: the file holds no triangles (an empty scene); export the "
-                            f"object's mesh itself")
+            raise MeshError(f"{path}: no triangles could be read (an empty scene, or not a valid "
+                            f"{path.suffix[1:].upper()} file); re-export the object's mesh")
         if len(parts) > 1:
             warns.append(f"{len(parts)} meshes in the file were concatenated into one object")
         mesh = trimesh.util.concatenate(parts)

@@ -159,7 +159,7 @@ def camera_cloud(obj_or_mesh: GraspObject | trimesh.Trimesh, camera_pose: np.nda
     mesh, name = _mesh_and_name(obj_or_mesh)
     pose = as_rigid(camera_pose, "camera_pose")
     if width < 1 or height < 1 or not 0 < fov < np.pi:
-        raise PointCloudError(f"camera: width and height must be >= 1 and 0 < fov < pi, got "
+        raise PointCloudError(f"camera: width and height must be >= 1 and the horizontal fov in radians, 0 < fov < pi; got "
                               f"{width} x {height}, fov {fov}")
     rotation, eye = pose[:3, :3], pose[:3, 3]
     focal = (width / 2.0) / np.tan(fov / 2.0)
