@@ -24,12 +24,15 @@ the lightest weight of Table I (training objects; ``TRAINING_WEIGHTS`` has all f
 | cup      | 0.3 l plastic cup, open           | foot D 55, rolled rim D 83, H 95, wall 1.5                   | 10 |
 
 Meshes: revolved silhouettes (96 segments) for the bottles, the can and the cup, boxes,
-an extruded profile for the carton, and implicit shapes meshed by marching tetrahedra at
-2.5 mm for the jug and the spray (``world/meshes.py`` says why). All are watertight.
+an extruded profile for the carton, and boolean unions (trimesh, manifold3d engine) for
+the jug (body + swept D-handle tube) and the spray (body + rounded head + nozzle cylinder
++ rounded trigger). All are watertight.
 
 Collision pieces (what DART collides): stacked coaxial cylinders within 1.5 mm of a
-revolved silhouette, boxes, and convex hulls (``convex``) of mesh parts: the jug's handle
-in 8 sectors, the spray's head, nozzle and trigger, the carton's roof, the cup whole. A
+revolved silhouette, boxes, and convex hulls (``convex``): the jug's handle in 9 runs of
+its tube (each within 2 mm of the bent tube, ``HANDLE_CHORD``), the spray's head and
+trigger (convex parts, their own hulls) and nozzle (a cylinder), the carton's roof, the
+cup whole. A
 fingertip touching them touches within ~3 mm of the mesh on the parts a hand grasps
 (``tests/world/test_objects.py`` measures it: at most 1.5 mm on the revolved bodies).
 
@@ -48,18 +51,16 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from knowexec.world.meshes import (
+    cylinder_x,
     distance_to_surface,
     extruded_profile,
-    mesh_from_sdf,
     revolved_silhouette,
     revolved_solid,
-    sdf_cylinder_x,
-    sdf_revolved,
-    sdf_rounded_box,
-    sdf_tube,
+    rounded_box,
     silhouette,
     smooth_step,
-    smooth_union,
+    swept_tube,
+    union,
 )
 
 
@@ -107,8 +108,10 @@ TRAINING_WEIGHTS: Mapping[str, tuple[float, ...]] = MappingProxyType({
 #: The largest gap allowed between a collision piece and the mesh where a hand grasps.
 COLLISION_TOLERANCE = 0.0015     # m: the stacked cylinders follow the silhouette this closely
 
+#: How far the hull of a run of the jug's curved handle may fill the inside of its bend.
+HANDLE_CHORD = 0.002             # m
+
 _SECTIONS = 96                   # segments of a revolved surface (18 um facet error at r = 33 mm)
-_IMPLICIT_SPACING = 0.0025       # grid of the implicit (jug, spray) meshes, m
 
 
 class UnknownObjectError(ValueError):
@@ -222,33 +225,52 @@ def _jug_handle_path(n: int = 40) -> np.ndarray:
     h = _JUG_HANDLE
     t = np.linspace(0.0, 1.0, n)
     zc, b = 0.5 * (h["top"] + h["bottom"]), 0.5 * (h["top"] - h["bottom"])
-    x0 = _JUG_BODY_R - 0.006                      # the ends start inside the wall
+    x0 = _JUG_BODY_R - 0.0025                     # the ends start inside the wall (2.5 mm)
     x = x0 + (h["reach"] + _JUG_BODY_R - x0) * np.sin(np.pi * t) ** 0.8
     return np.column_stack([x, np.zeros(n), zc + b * np.cos(np.pi * t)])
 
 
 def jug() -> GraspObject:
-    """A 1.5 l jug with a handle (implicit body + tube, smooth union, marching tetrahedra)."""
+    """A 1.5 l jug with a handle: the revolved body united with a swept D-shaped tube."""
     sil = _jug_silhouette()
     h = _JUG_HANDLE
-    shape = smooth_union(0.006, sdf_revolved(sil),
-                         sdf_tube(_jug_handle_path(), h["radius"], h["y_scale"]))
-    reach = _JUG_BODY_R + h["reach"] + h["radius"] + 0.004
-    mesh = mesh_from_sdf(shape, np.array([-0.054, -0.054, -0.00125]),
-                         np.array([reach, 0.054, 0.259]), _IMPLICIT_SPACING)
-    # The handle's collision: the hulls of its mesh vertices (those near the handle's path,
-    # from just inside the body wall out, so the hulls overlap the body's cylinder and leave
-    # no slot) in 16 runs along the path, shorter where it leaves the body (the crotch of the
-    # fillet): a curved tube is not convex, these chords stay within ~2 mm of it.
     path = _jug_handle_path(400)
-    v = mesh.vertices
-    dist, nearest = cKDTree(path).query(v)
-    near = (v[:, 0] > _JUG_BODY_R - 0.004) & (dist < h["radius"] * h["y_scale"] + 0.004)
-    edges = np.array([0.0, 0.03, 0.06, 0.09, 0.13, 0.2, 0.3, 0.4, 0.5]) * len(path)   # short runs at the roots
-    edges = np.concatenate([edges, len(path) - edges[::-1][1:]])
-    handle = tuple(_hull_piece(v[near & (nearest >= lo - 3) & (nearest <= hi + 3)])
-                   for lo, hi in zip(edges[:-1], edges[1:]))
+    rings = 48
+    tube = swept_tube(path, h["radius"], h["y_scale"], divisions=rings)
+    mesh = union(revolved_silhouette(sil, _SECTIONS), tube)
+    # The handle's collision: convex hulls of runs of the tube's rings (its cross-sections),
+    # each run short enough that its chord stays within HANDLE_CHORD of the path (a curved
+    # tube is not convex: the hull of a run fills the inside of the bend by that much).
+    # Neighbouring runs overlap by a ring, so the hulls leave no gap.
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    s_ring = np.linspace(0.0, arc[-1], rings)
+    centres = np.column_stack([np.interp(s_ring, arc, path[:, k]) for k in range(3)])
+    _, nearest = cKDTree(path).query(tube.vertices)
+    ring_of = np.rint(arc[nearest] / s_ring[1]).astype(int)
+    handle = tuple(_hull_piece(tube.vertices[(ring_of >= lo) & (ring_of <= hi)])
+                   for lo, hi in _chord_runs(centres, HANDLE_CHORD))
     return GraspObject("jug", mesh, cylinder_stack(sil) + handle, 0.112)
+
+
+def _chord_runs(path: np.ndarray, tol: float, overlap: int = 1) -> list[tuple[int, int]]:
+    """Split a polyline into runs [lo, hi] (point indices), neighbouring runs overlapping by
+    ``overlap`` points on each side (so one run's end lies inside the next), each run's
+    points within ``tol`` of its chord (greedy, longest first)."""
+    last = len(path) - 1
+
+    def fits(lo: int, hi: int) -> bool:
+        a, ab = path[lo], path[hi] - path[lo]
+        t = np.clip((path[lo:hi + 1] - a) @ ab / (ab @ ab), 0.0, 1.0)
+        return bool(np.linalg.norm(path[lo:hi + 1] - (a + t[:, None] * ab), axis=1).max() <= tol)
+
+    runs, s = [], 0
+    while s < last:
+        e = s + 1
+        while e < last and fits(max(s - overlap, 0), min(e + 1 + overlap, last)):
+            e += 1
+        runs.append((max(s - overlap, 0), min(e + overlap, last)))
+        s = e
+    return runs
 
 
 def milk() -> GraspObject:
@@ -278,19 +300,18 @@ def _spray_silhouette() -> np.ndarray:
 
 def spray() -> GraspObject:
     """A trigger spray bottle: revolved body, a rounded head with a nozzle and a trigger
-    lever hanging in front of the neck (implicit, smooth union)."""
+    lever hanging in front of the neck (a boolean union of the four)."""
     sil = _spray_silhouette()
-    head = sdf_rounded_box((-0.022, -0.014, 0.205), (0.046, 0.014, 0.255), 0.006)
-    nozzle = sdf_cylinder_x(0.040, 0.058, 0.0, 0.242, 0.006)
-    trigger = sdf_rounded_box((0.028, -0.008, 0.176), (0.040, 0.008, 0.212), 0.004)
-    shape = smooth_union(0.003, sdf_revolved(sil), head, nozzle, trigger)
-    mesh = mesh_from_sdf(shape, np.array([-0.040, -0.040, -0.00125]),
-                         np.array([0.062, 0.040, 0.260]), _IMPLICIT_SPACING)
-    v = mesh.vertices
-    head_pts = v[(v[:, 2] >= 0.203) & (v[:, 0] <= 0.0465)]
-    nozzle_pts = v[(v[:, 0] >= 0.045) & (v[:, 2] >= 0.232)]
-    trigger_pts = v[(v[:, 0] >= 0.026) & (v[:, 2] <= 0.201) & (v[:, 2] >= 0.170)]
-    collision = cylinder_stack(sil) + tuple(_hull_piece(p) for p in (head_pts, nozzle_pts, trigger_pts))
+    head = rounded_box((-0.022, -0.014, 0.205), (0.046, 0.014, 0.255), 0.006)
+    nozzle_pose = np.array([[0.0, 0.0, 1.0, 0.049], [0.0, 1.0, 0.0, 0.0],
+                            [-1.0, 0.0, 0.0, 0.242], [0.0, 0.0, 0.0, 1.0]])   # piece z along x
+    nozzle = cylinder_x(0.040, 0.058, 0.0, 0.242, 0.006)
+    trigger = rounded_box((0.028, -0.008, 0.176), (0.040, 0.008, 0.212), 0.004)
+    mesh = union(revolved_silhouette(sil, _SECTIONS), head, nozzle, trigger)
+    # The head and the trigger are convex: each is its own hull; the nozzle is a cylinder.
+    collision = cylinder_stack(sil) + (CollisionPiece("convex", (), np.eye(4), head),
+                                       CollisionPiece("cylinder", (0.006, 0.018), nozzle_pose),
+                                       CollisionPiece("convex", (), np.eye(4), trigger))
     return GraspObject("spray", mesh, collision, 0.063)
 
 
