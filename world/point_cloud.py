@@ -30,9 +30,8 @@ same form with other numbers (``DepthNoise``).
 Normals of a camera cloud: PCA over the k nearest neighbours (scipy's cKDTree), the
 eigenvector of the smallest eigenvalue, oriented toward the camera.
 
-Ray casting is done by hand (projection of each front-facing triangle's bounding box to
-the pixels it may cover, then an exact Moller-Trumbore test per candidate pair) because
-trimesh's ray module without embree needs rtree, which is not a dependency.
+Ray casting: trimesh's ``RayMeshIntersector`` (rtree-backed; embree is not installed),
+the first hit per ray, for the pixels inside the image of the mesh's vertices.
 """
 from __future__ import annotations
 
@@ -182,53 +181,38 @@ def camera_cloud(obj_or_mesh: GraspObject | trimesh.Trimesh, camera_pose: np.nda
 def _first_hits(mesh: trimesh.Trimesh, rotation: np.ndarray, eye: np.ndarray, focal: float,
                 cx: float, cy: float, width: int, height: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Depth (camera z) and pixel (u, v) of the first hit of each pixel ray that hits."""
-    verts = (np.asarray(mesh.vertices) - eye) @ rotation       # camera frame
-    if verts[:, 2].min() <= 1e-3:
+    """Depth (camera z) and pixel (u, v) of the first hit of each pixel ray that hits
+    (trimesh's rtree-backed ray casting, one hit per ray)."""
+    cam_verts = (np.asarray(mesh.vertices) - eye) @ rotation       # camera frame
+    if cam_verts[:, 2].min() <= 1e-3:
         raise PointCloudError("part of the object is behind or at the camera: place the camera "
                               "outside the object, looking at it")
-    tri = verts[mesh.faces]                                        # (f, 3, 3)
-    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    front = np.einsum("ij,ij->i", normals, tri[:, 0]) < 0          # facing the camera
-    tri = tri[front]
-    uu = focal * tri[..., 0] / tri[..., 2] + cx
-    vv = focal * tri[..., 1] / tri[..., 2] + cy
-    u0 = np.clip(np.ceil(uu.min(1)), 0, width - 1).astype(np.int64)
-    u1 = np.clip(np.floor(uu.max(1)), 0, width - 1).astype(np.int64)
-    v0 = np.clip(np.ceil(vv.min(1)), 0, height - 1).astype(np.int64)
-    v1 = np.clip(np.floor(vv.max(1)), 0, height - 1).astype(np.int64)
-    inside = (uu.max(1) >= 0) & (uu.min(1) <= width - 1) & (vv.max(1) >= 0) & (vv.min(1) <= height - 1)
-    nu = np.where(inside, np.maximum(u1 - u0 + 1, 0), 0)
-    nv = np.where(inside, np.maximum(v1 - v0 + 1, 0), 0)
-    counts = nu * nv
-    if counts.sum() == 0:
+    # only the pixels inside the image of the mesh's vertices can see it
+    uu = focal * cam_verts[:, 0] / cam_verts[:, 2] + cx
+    vv = focal * cam_verts[:, 1] / cam_verts[:, 2] + cy
+    u0, u1 = max(int(np.ceil(uu.min())), 0), min(int(np.floor(uu.max())), width - 1)
+    v0, v1 = max(int(np.ceil(vv.min())), 0), min(int(np.floor(vv.max())), height - 1)
+    if u1 < u0 or v1 < v0:
         return np.empty(0), np.empty(0), np.empty(0)
-    t_idx = np.repeat(np.arange(len(tri)), counts)
-    local = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    pu = u0[t_idx] + local % nu[t_idx]
-    pv = v0[t_idx] + local // nu[t_idx]
-    d = np.column_stack([(pu - cx) / focal, (pv - cy) / focal, np.ones(len(pu))])
-    a, b, c = tri[t_idx, 0], tri[t_idx, 1], tri[t_idx, 2]
-    # Moller-Trumbore from the camera centre (the origin) along d; d_z = 1, so t is depth.
-    e1, e2 = b - a, c - a
-    p = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    ok = np.abs(det) > 1e-18
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    s = -a
-    bu = np.einsum("ij,ij->i", s, p) * inv
-    q = np.cross(s, e1)
-    bv = np.einsum("ij,ij->i", d, q) * inv
-    t = np.einsum("ij,ij->i", e2, q) * inv
-    hit = ok & (bu >= 0) & (bv >= 0) & (bu + bv <= 1) & (t > 0)
-    pixel = (pv * width + pu)[hit]
-    t = t[hit]
-    order = np.lexsort((t, pixel))
-    pixel, t = pixel[order], t[order]
-    first = np.ones(len(pixel), dtype=bool)
-    first[1:] = pixel[1:] != pixel[:-1]
-    pixel, t = pixel[first], t[first]
-    return t, (pixel % width).astype(float), (pixel // width).astype(float)
+    pv, pu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+    pu, pv = pu.ravel().astype(float), pv.ravel().astype(float)
+    rays = np.column_stack([(pu - cx) / focal, (pv - cy) / focal, np.ones(len(pu))])
+    # Cast in the camera frame: the rays run nearly along z there, so each ray's bounding box
+    # (what the r-tree is asked for candidate triangles) is thin and holds few triangles.
+    # A ray from outside enters a closed surface through a triangle facing it, so for a
+    # watertight mesh the back faces are left out (half the candidates).
+    faces = np.asarray(mesh.faces)
+    if mesh.is_watertight:
+        tri = cam_verts[faces]
+        facing = np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), tri[:, 0]) < 0
+        faces = faces[facing]
+    in_camera = trimesh.Trimesh(cam_verts, faces, process=False)
+    locations, index_ray, _ = in_camera.ray.intersects_location(
+        np.zeros((len(rays), 3)), rays, multiple_hits=False)
+    depth = np.asarray(locations)[:, 2]
+    order = np.argsort(index_ray)
+    index_ray, depth = index_ray[order], depth[order]
+    return depth, pu[index_ray], pv[index_ray]
 
 
 def _pca_normals(points: np.ndarray, k: int) -> np.ndarray:
