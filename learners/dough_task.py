@@ -75,6 +75,8 @@ from .types import LearnerInputError, SegmentedDemo
 AXES = ("x", "y", "z")
 SEED_THRESHOLD = 0.002          # m, Table 2.3's reaching threshold
 FLOOR_MARGIN = 0.002            # m below the lowest demonstrated height a pressing segment may go
+FORCE_GAIN = 0.5                # cds_motion's force feedback on a pressing segment (chosen: 5 of 5 fresh
+                                # balls to the area with it, 4 of 5 without; NOTES.md)
 CLEARANCE_STEP = 0.01           # m between the horizontal distances of a learned clearance
 CLEARANCE_MARGIN = 0.005        # m below the lowest demonstrated height at that distance
 
@@ -384,6 +386,8 @@ def _learn_segment(demos, seg_id, role, state, insts, fc: sq.FrameChoice, pos, f
     # the demonstrated speeds (never faster than the person; a contact approached as slowly)
     parameters = {"stiffness": [float(params.k_max)] * 3, "max_stiffness": float(params.k_max),
                   **_speeds(demos, insts, pa, frames, contact is not None, free=not c.force_axes)}
+    if c.force_axes:
+        parameters["force_gain"] = FORCE_GAIN
     if 2 in c.force_axes:
         parameters["floor_height"] = _floor_height(demos, insts, frames)
     if contact is not None and not c.force_axes:

@@ -110,6 +110,10 @@ class CDSMotionParameters:
       a fast descent is braked (``CDSMotion._hold_floor``): a pin rolled off the far end of the
       dough is caught above the table instead of driven into it by the feed-forward force
       (the learner sets it from the lowest demonstrated height);
+    * ``force_gain`` k_f (dimensionless): explicit force feedback on the force axes while the
+      tool touches (sensed force beyond ``FORCE_CONTACT``), ``F_i += k_f (f_ff,i - f_i)``: the
+      feed-forward alone lags the model by ~25 % while the pin climbs and rolls (0: off, the
+      seed's impedance law with feed-forward only);
     * ``clearance`` (``[[r, h], ...]``, r increasing, m): the least height ``h`` of the desired
       point above the attractor (object z) at horizontal distance ``r`` from it, linearly
       interpolated (no floor beyond the last ``r``): the learned field may cut the corner of a
@@ -140,11 +144,13 @@ class CDSMotionParameters:
     floor_height: float | None = None
     floor_stiffness: float = 5000.0
     clearance: tuple[tuple[float, float], ...] = ()
+    force_gain: float = 0.0
     model_frame: Literal["auto", "object", "attractor"] = "auto"
 
     def __post_init__(self) -> None:
         _three(self.stiffness, "stiffness")
-        for name in ("max_stiffness", "damping_floor", "damping_ratio", "approach_speed", "approach_radius"):
+        for name in ("max_stiffness", "damping_floor", "damping_ratio", "approach_speed", "approach_radius",
+                     "force_gain"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {getattr(self, name)!r}")
         if self.floor_height is not None and not math.isfinite(self.floor_height):
@@ -271,6 +277,7 @@ def select_phase(models: list[AxisModel], phase: int | None) -> list[AxisModel]:
 INERTIA_EVERY = 25
 FLOOR_BAND = 0.01        # m above floor_height where a fast descent is braked
 FLOOR_SPEED = 0.05       # m/s: the descent the brake lets through
+FORCE_CONTACT = 2.0      # N sensed along a force axis: touching (the force feedback acts)
 
 SIGNALS = ("ds_speed", "stiffness_x", "stiffness_y", "stiffness_z", "force_ff_x", "force_ff_y", "force_ff_z",
            "position_error", "angle_error")
@@ -314,6 +321,7 @@ class CDSMotion:
         self.force_axes = tuple(sorted({a for m in self.force_models for a in m.outputs}))
         self._free = np.array([0.0 if a in self.force_axes else 1.0 for a in range(3)])
         self._floor = params.floor_height if 2 in self.force_axes else None
+        self._force_gain = params.force_gain if self.force_axes else 0.0
         self._clear_r = np.array([c[0] for c in params.clearance])
         self._clear_h = np.array([c[1] for c in params.clearance])
         self._world_axes = bool(np.array_equal(self._r_obj, np.eye(3)))   # skip the rotations
@@ -451,6 +459,11 @@ class CDSMotion:
             lead -= free * (1.0 - self.params.max_lead / run)
             self._x_d = obs.position + (lead if self._world_axes else r @ lead)
         force = self._k * lead + self._d * dv + self._f
+        if self._force_gain:
+            sensed = obs.force if self._world_axes else r.T @ obs.force
+            for a in self.force_axes:
+                if abs(sensed[a]) > FORCE_CONTACT:
+                    force[a] += self._force_gain * (self._f[a] - sensed[a])
         if self._floor is not None:
             self._hold_floor(obs, force)
         if not self._world_axes:

@@ -133,6 +133,22 @@ def test_the_floor_catches_a_push_that_finds_nothing_to_press(tmp_path):
     assert primitive.internals()["force_ff_z"] == pytest.approx(-20.0, abs=0.5)   # the model still asks 20 N
 
 
+@pytest.mark.parametrize("gain, expected", [(0.0, -15.0), (1.0, -17.5)])
+def test_force_feedback_shrinks_what_the_spring_takes_off_the_push(tmp_path, gain, expected):
+    """The attractor 1 cm above where the pin rests on the table, K_z = 500 N/m: the spring
+    takes 5 N off the model's 20 N; with the force feedback k_f the tool presses
+    f_ff + K e / (1 + k_f) (statics of F = f_ff + K e + k_f (f_ff - F))."""
+    world = DoughTableWorld(DoughTableParams(seed=2))
+    attractor = world.arm.tool_pose().copy()
+    attractor[:3, 3] = (0.30, 0.25, 0.035)
+    primitive = CDSMotion.from_segment(_segment([_force_model(tmp_path, "force.txt", -20.0)], attractor,
+                                                attractor_gain=3.0, stiffness=(1500.0, 1500.0, 500.0),
+                                                max_speed=0.15, force_gain=gain))
+    obs, rows = _run(world, WrenchThroughImpedance(primitive), 3.0)
+    pressing = rows[rows[:, 0] > 2.5]
+    assert np.mean(pressing[:, 6]) == pytest.approx(expected, abs=0.8)
+
+
 def test_the_phase_picks_its_force_model(tmp_path):
     models = [_force_model(tmp_path, "f1.txt", -10.0, phase=1), _force_model(tmp_path, "f2.txt", -25.0, phase=2),
               _force_model(tmp_path, "f0.txt", -5.0)]
