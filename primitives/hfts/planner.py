@@ -1,0 +1,300 @@
+"""Grasp planning in the HFTS: Alg. 1 with eq. 16's stochastic acceptance (Appendix E, Sec. III-D).
+
+``build_hfts`` turns a cloud with outward normals into the hierarchy (eqs. 1-8);
+``plan_grasp`` runs Alg. 1 on it: start at a random tuple of the first level below the
+root (the 20 base partitions: the root level holds one node, so a search there has
+nothing to move to), hill-climb ``max_iter`` steps per level with eq. 16's acceptance,
+descend to a random child tuple, down to the fingertip units. The objective (eq. 15's
+theta) is ``Q - alpha R``: the epsilon metric of the tuple's contacts and the reachability
+residual from the table, which also gives the hand configuration (eq. 14).
+
+Eq. 16 divides theta by the tuple's penalty. With eq. 2 as printed (a unit's value grows
+to 1 away from rejected points and is 0.5 at them) a plain division would favour risky
+contacts whenever theta > 0; we apply the factor in the direction the seed's prose asks
+for (keep fingertips away from risky regions), for either sign of theta:
+``score = theta * w if theta >= 0 else theta / w``, w the riskiest contact's value (eq. 10).
+
+After the search, the hand: the table's configuration for the final contacts, the palm
+pose from the rigid transform between its fingertip centres and the contacts pushed out by
+the fingertip radius (``knowexec.world.allegro.hand_pose_for_contacts``), then a local
+refinement of the joints (damped least squares per finger, alternating with the palm
+fit: the seed's "local optimization of joint configuration" when R != 0). A collision
+check of the hand's link boxes against the object (python-fcl against the mesh's BVH, or,
+without a mesh, the cloud's points inside any box) closes the run. A run *succeeds* when
+its grasp is force closure (Q > 0 at the final contacts), collision free and reached
+(every fingertip centre within ``REACH_TOL`` of its target after the refinement).
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+import trimesh
+
+from knowexec.primitives.hfts.fingertip_space import (CURVATURE_THRESHOLD, FINGERTIP_RADIUS, GAMMA,
+                                                      fingertip_space)
+from knowexec.primitives.hfts.graph import random_child, random_neighbour, random_node
+from knowexec.primitives.hfts.hierarchy import BASE_PARTITIONS, BRANCHING, HFTS, HOP, LEAF_SIZE, build_hierarchy
+from knowexec.primitives.hfts.quality import DEFAULT_EDGES, DEFAULT_MU, fast_epsilon
+from knowexec.primitives.hfts.reachability import ReachabilityTable, contact_direction, contact_features_one
+from knowexec.world.allegro import hand_pose_for_contacts
+
+#: Weight alpha of the residual in theta = Q - alpha R (eq. 15; R in metres, Q dimensionless).
+ALPHA = 2.0
+#: Randomness zeta of eq. 16.
+ZETA = 0.002
+#: Table entries tried (refined, collision-checked) for the final contacts, nearest first.
+HAND_CANDIDATES = 8
+#: A fingertip centre farther than this from its target after refinement: the grasp is not reached.
+REACH_TOL = 0.004
+
+
+class PlanningError(ValueError):
+    """Planner inputs that cannot plan (no hierarchy levels, bad parameters)."""
+
+
+@dataclass(frozen=True)
+class SearchState:
+    """What a stop condition sees: the current grasp of Alg. 1 at one level."""
+
+    depth: int
+    nodes: tuple[int, ...]
+    quality: float
+    residual: float
+    objective: float
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """A planned fingertip grasp (contacts in the cloud's frame; q in the hand's joint order)."""
+
+    contacts: np.ndarray        # (3, 3) index, middle, thumb
+    normals: np.ndarray         # (3, 3) outward unit normals at the contacts
+    q: np.ndarray               # (12,) refined hand configuration
+    palm_pose: np.ndarray       # (4, 4) palm frame in the cloud's frame
+    quality: float              # Q at the contacts (> 0: force closure)
+    residual: float             # R of the final contacts (eq. 13)
+    time_s: float
+    iterations: int
+    collision_free: bool
+    reach_error: float          # largest fingertip-centre error after refinement (m)
+    objective: float            # theta = Q - alpha R of the final contacts
+    initial_objective: float    # theta of Alg. 1's random start
+    table_q: np.ndarray         # (12,) the table entry the refinement started from
+
+    @property
+    def force_closure(self) -> bool:
+        return self.quality > 0.0
+
+    @property
+    def success(self) -> bool:
+        """Stable and collision free, the criterion of Figure 14's runs."""
+        return self.force_closure and self.collision_free and self.reach_error <= REACH_TOL
+
+
+def build_hfts(points: np.ndarray, normals: np.ndarray, *, radius: float = FINGERTIP_RADIUS,
+               curvature_threshold: float = CURVATURE_THRESHOLD, gamma: float = GAMMA,
+               base_partitions: int = BASE_PARTITIONS, branching: int = BRANCHING,
+               leaf_size: int = LEAF_SIZE, hop: int = HOP) -> HFTS:
+    """The HFTS of a cloud with outward normals (eqs. 1-8): ``.levels``, ``.n_units``, ``.n_nodes``."""
+    space = fingertip_space(points, normals, radius=radius, curvature_threshold=curvature_threshold, gamma=gamma)
+    return build_hierarchy(space, base_partitions=base_partitions, branching=branching,
+                           leaf_size=leaf_size, hop=hop)
+
+
+# ------------------------------------------------------------------ the hand against the object
+class ObjectCollider:
+    """The object for the final collision check: an FCL BVH of its mesh, or its cloud."""
+
+    def __init__(self, mesh: trimesh.Trimesh | None = None, points: np.ndarray | None = None) -> None:
+        if mesh is None and points is None:
+            raise PlanningError("an ObjectCollider needs the object's mesh or its cloud points")
+        self.points = None if points is None else np.asarray(points, dtype=float)
+        self.obj = None
+        if mesh is not None:
+            bvh = fcl.BVHModel()
+            bvh.beginModel(len(mesh.vertices), len(mesh.faces))
+            bvh.addSubModel(np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int32))
+            bvh.endModel()
+            self.obj = fcl.CollisionObject(bvh, fcl.Transform())
+
+    def collides(self, hand_model, q: np.ndarray, palm_pose: np.ndarray) -> bool:
+        """Does any link box (fingers and palm; the fingertip spheres are the contacts) hit the object?"""
+        poses, half = hand_model.link_boxes(q)
+        world = palm_pose @ poses
+        if self.obj is not None:
+            req = fcl.CollisionRequest()
+            for k in range(world.shape[0]):
+                box = fcl.CollisionObject(fcl.Box(*(2.0 * half[k])), fcl.Transform(world[k, :3, :3], world[k, :3, 3]))
+                if fcl.collide(box, self.obj, req, fcl.CollisionResult()):
+                    return True
+            return False
+        local = np.einsum("kji,nkj->nki", world[:, :3, :3], self.points[:, None, :] - world[None, :, :3, 3])
+        return bool(np.any(np.all(np.abs(local) < half[None], axis=2)))
+
+
+def _fit_palm(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted Kabsch: the rigid T minimising sum w |T src - dst|^2 (4x4)."""
+    w = weights / weights.sum()
+    ms, md = w @ src, w @ dst
+    hm = ((src - ms) * w[:, None]).T @ (dst - md)
+    u, _, vt = np.linalg.svd(hm)
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    out = np.eye(4)
+    out[:3, :3] = r
+    out[:3, 3] = md - r @ ms
+    return out
+
+
+def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals: np.ndarray,
+                         iterations: int = 20, damping: float = 0.01,
+                         pad_length: float = 0.02) -> tuple[np.ndarray, np.ndarray, float]:
+    """Joints and palm pose that put the fingertip centres at ``points + r normals`` with the
+    pads facing the surface (the seed's local refinement when R != 0).
+
+    Starts from ``hand_pose_for_contacts`` (fingertip centres only), then alternates a
+    weighted palm fit of the centres *and* of a point ``pad_length`` along each pad
+    direction (onto ``-normal``) with one damped least-squares step per finger on the
+    same six residuals. Returns (q, palm_pose, largest remaining fingertip-centre error, m).
+    """
+    rows = np.hstack([points, normals])
+    target = points + hand_model.fingertip_radius * normals
+    dst = np.vstack([target, target - pad_length * normals])
+    wts = np.array([1.0, 1.0, 1.0, 0.3, 0.3, 0.3])
+    q = hand_model.clip(np.asarray(q, dtype=float))
+    pose = hand_pose_for_contacts(hand_model, q, rows)
+    lam2 = damping ** 2
+    for _ in range(iterations):
+        frames = hand_model.link_frames(q)                      # (3, 5, 4, 4): links 0-3, tip
+        c, u = frames[:, 4, :3, 3], contact_direction(frames[:, 4])
+        pose = _fit_palm(np.vstack([c, c + pad_length * u]), dst, wts)
+        tgt = (target - pose[:3, 3]) @ pose[:3, :3]             # into the palm frame
+        pad = -normals @ pose[:3, :3]
+        jac = hand_model.fingertip_jacobians(q)
+        for f in range(3):
+            axes = np.stack([frames[f, j, :3, :3] @ hand_model.chains[f].axes[j] for j in range(4)])
+            jd = pad_length * np.cross(axes, u[f]).T                      # d(pad point - centre)/dq
+            jm = np.vstack([jac[f], np.sqrt(0.3) * jd])
+            e = np.concatenate([tgt[f] - c[f], np.sqrt(0.3) * pad_length * (pad[f] - u[f])])
+            q[4 * f:4 * f + 4] += jm.T @ np.linalg.solve(jm @ jm.T + lam2 * np.eye(6), e)
+        q = hand_model.clip(q)
+        if np.max(np.abs(tgt - c)) < 1e-4:
+            break
+    frames = hand_model.link_frames(q)
+    c, u = frames[:, 4, :3, 3], contact_direction(frames[:, 4])
+    pose = _fit_palm(np.vstack([c, c + pad_length * u]), dst, wts)
+    tips = c @ pose[:3, :3].T + pose[:3, 3]
+    return q, pose, float(np.max(np.linalg.norm(tips - target, axis=1)))
+
+
+# ------------------------------------------------------------------ Alg. 1
+@dataclass(frozen=True)
+class _Eval:
+    quality: float
+    residual: float
+    theta: float
+    score: float
+    q: np.ndarray
+
+
+class _Objective:
+    """theta (eq. 15) and eq. 16's penalised score of tuples, memoised per (level, tuple)."""
+
+    def __init__(self, h: HFTS, table: ReachabilityTable, radius: float, mu: float, n_edges: int, alpha: float):
+        self.h, self.table, self.radius = h, table, radius
+        self.mu, self.n_edges, self.alpha = mu, n_edges, alpha
+        self.memo: dict[tuple[int, tuple[int, ...]], _Eval] = {}
+
+    def __call__(self, depth: int, node: np.ndarray) -> _Eval:
+        key = (depth, tuple(int(j) for j in node))
+        hit = self.memo.get(key)
+        if hit is not None:
+            return hit
+        lv = self.h.levels[depth]
+        p, n = lv.position[node], lv.normal[node]
+        quality = fast_epsilon(p, n, self.mu, self.n_edges, self.h.centre, self.h.size)
+        q, residual, _ = self.table.query(contact_features_one(p, n, self.radius))
+        theta = quality - self.alpha * residual
+        w = float(np.min(lv.penalty[node]))                                  # eq. 10
+        score = theta * w if theta >= 0.0 else theta / w
+        out = _Eval(quality, residual, theta, score, q)
+        self.memo[key] = out
+        return out
+
+
+def _accept(old: float, new: float, zeta: float) -> float:
+    """Eq. 16: the probability of switching from a grasp with score ``old`` to ``new``."""
+    x = (old - new) / zeta
+    return 0.0 if x > 700.0 else 1.0 / (1.0 + math.exp(x))
+
+
+def plan_grasp(cloud_points: np.ndarray, cloud_normals: np.ndarray, *, hand_model, table: ReachabilityTable,
+               seed: int | np.random.Generator, max_iter: int = 100,
+               stop: Callable[[SearchState], bool] | None = None, hfts: HFTS | None = None,
+               collider: ObjectCollider | None = None, object_mesh: trimesh.Trimesh | None = None,
+               mu: float = DEFAULT_MU, n_edges: int = DEFAULT_EDGES, alpha: float = ALPHA,
+               zeta: float = ZETA, hand_candidates: int = HAND_CANDIDATES) -> GraspPlan:
+    """Alg. 1 on the cloud's HFTS (``hfts`` if given: build it once, plan many times).
+
+    The collision check uses ``collider`` if given, else ``object_mesh``, else the cloud.
+    ``stop(state)`` ends the search on the current level early (None: never, as in Fig. 14).
+    The hand for the final contacts: up to ``hand_candidates`` table entries (the
+    prioritised one, then the nearest) are refined and checked; the first that reaches the
+    contacts collision free is kept, else the prioritised one.
+    """
+    t0 = time.perf_counter()
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise PlanningError(f"max_iter must be an integer >= 0 (got {max_iter})")
+    if not (zeta > 0.0 and alpha >= 0.0):
+        raise PlanningError(f"zeta must be > 0 and alpha >= 0 (got zeta={zeta}, alpha={alpha})")
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    h = hfts if hfts is not None else build_hfts(cloud_points, cloud_normals, radius=hand_model.fingertip_radius)
+    objective = _Objective(h, table, hand_model.fingertip_radius, mu, n_edges, alpha)
+    first = 1 if h.n_levels > 1 else 0
+    iterations = 0
+    g = None
+    initial = None
+    for depth in range(first, h.n_levels):
+        g = random_node(h, depth, rng) if g is None else random_child(h, depth - 1, g, rng)   # lines 3, 9
+        ev = objective(depth, g)
+        if initial is None:
+            initial = ev.theta
+        for _ in range(max_iter):                                                          # lines 14-26
+            cand = random_neighbour(h, depth, g, rng)
+            ce = objective(depth, cand)
+            iterations += 1
+            if _accept(ev.score, ce.score, zeta) >= rng.random():
+                g, ev = cand, ce
+            if stop is not None and stop(SearchState(depth, tuple(int(j) for j in g), ev.quality,
+                                                     ev.residual, ev.theta)):
+                break
+    bottom = h.n_levels - 1
+    final = objective(bottom, g)
+    units = h.order[h.levels[bottom].start[g]]
+    points, normals = h.space.points[units], h.space.normals[units]
+    if collider is None:
+        collider = ObjectCollider(mesh=object_mesh) if object_mesh is not None else \
+            ObjectCollider(points=np.asarray(cloud_points, dtype=float))
+    # the hand: the prioritised table entry first, then the next nearest entries, each
+    # refined; the first that reaches the contacts without touching the object wins
+    rows, _ = table.candidates(contact_features_one(points, normals, hand_model.fingertip_radius), hand_candidates)
+    starts = [final.q] + [table.q[r].astype(float) for r in rows if not np.array_equal(table.q[r], final.q)]
+    best = None
+    for q0 in starts[:max(1, hand_candidates)]:
+        q, pose, reach = refine_configuration(hand_model, q0, points, normals)
+        free = not collider.collides(hand_model, q, pose)
+        if best is None:
+            best = (q, pose, reach, free, q0)
+        if free and reach <= REACH_TOL:
+            best = (q, pose, reach, free, q0)
+            break
+    q, pose, reach, free, q0 = best
+    return GraspPlan(contacts=points, normals=normals, q=q, palm_pose=pose, quality=final.quality,
+                     residual=final.residual, time_s=time.perf_counter() - t0, iterations=iterations,
+                     collision_free=free, reach_error=reach, objective=final.theta,
+                     initial_objective=float(initial), table_q=q0)
