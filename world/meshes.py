@@ -9,7 +9,7 @@ revolved body and other parts, done by ``trimesh.boolean.union`` with the manifo
 (a plain concatenation of overlapping parts would leave surface inside the object, and a
 point cloud sampled from it points inside the jug). The joints are sharp creases (no
 fillet). The handle's tube is manifold3d's extrusion of an ellipse warped onto the path.
-Distances to a surface are trimesh's (rtree-backed) ``proximity`` queries.
+Distances to a surface are python-fcl's (``distance_to_surface`` says why not trimesh's).
 """
 from __future__ import annotations
 
@@ -156,7 +156,10 @@ def vertices_within(mesh: trimesh.Trimesh, lower: tuple[float, float, float],
 
 def distance_to_surface(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """The exact unsigned distance of each point to the mesh's triangles (python-fcl's BVH
-    distance; trimesh's own proximity queries need rtree, which is not a dependency)."""
+    distance). Measured against ``trimesh.proximity.closest_point`` (rtree) on 3000 points
+    within ~2 mm of the jug, spray and bottle1: fcl 0.13-0.19 s, trimesh 0.33-1.4 s, and
+    trimesh's missed the nearest triangle by up to 32 um (a brute-force check agrees with
+    fcl to 1e-17); ``signed_distance`` took 1.9-2.5 s."""
     import fcl
 
     bvh = fcl.BVHModel()

@@ -28,13 +28,27 @@ an extruded profile for the carton, and boolean unions (trimesh, manifold3d engi
 the jug (body + swept D-handle tube) and the spray (body + rounded head + nozzle cylinder
 + rounded trigger). All are watertight.
 
-Collision pieces (what DART collides): stacked coaxial cylinders within 1.5 mm of a
-revolved silhouette, boxes, and convex hulls (``convex``): the jug's handle in 9 runs of
-its tube (each within 2 mm of the bent tube, ``HANDLE_CHORD``), the spray's head and
-trigger (convex parts, their own hulls) and nozzle (a cylinder), the carton's roof, the
-cup whole. A
+Collision pieces (what DART collides), ``revolved_pieces``: a revolved body is one convex
+hull per convex stretch of its silhouette (straight wall, rounded shoulder, neck ring, cap:
+exact up to facets) and stacked coaxial cylinders within 1.5 mm where it is concave (a
+waist, a foot's flare); boxes; the jug's handle in 9 overlapping hulls of runs of its tube
+(each within 2 mm of the bent tube, ``HANDLE_CHORD``); the spray's head and trigger (convex
+parts: their own hulls) and nozzle (a cylinder); the carton's roof; the cup whole. A
 fingertip touching them touches within ~3 mm of the mesh on the parts a hand grasps
 (``tests/world/test_objects.py`` measures it: at most 1.5 mm on the revolved bodies).
+
+Measured (``time.perf_counter`` around ``OBJECTS[name]()``, 2 shared and loaded cores;
+"was": the marching-tetrahedra meshes and cylinder stacks before issue 10's follow-up):
+
+| object   | faces  | pieces (hull vertices) | build (s) |   | was: faces | pieces | build (s) |
+|----------|--------|------------------------|-----------|---|------------|--------|-----------|
+| bottle1  | 7488   | 12 (1296)              | 0.03-0.08 |   | 7488       | 21 (0) | 0.03      |
+| bottle2  | 5376   | 11 (912)               | 0.02-0.05 |   | 5376       | 21 (0) | 0.02      |
+| jug      | 6654   | 19 (1976)              | 0.09-0.16 |   | 125816     | 34 (3306) | 1.6    |
+| rivella  | 9024   | 13 (1488)              | 0.03-0.06 |   | 9024       | 25 (0) | 0.03      |
+| spray    | 7784   | 13 (1584)              | 0.10-0.13 |   | 78232      | 22 (548) | 0.53    |
+| cola_can | 3072   | 4 (576)                | 0.01-0.03 |   | 3072       | 8 (0)  | 0.01      |
+| milk, food_box, box, cup: unchanged (28, 12, 12, 1152 faces; 3, 1, 1, 1 pieces)                        |
 
 A user's mesh: ``load_mesh_object(path, mass=, scale=, name=)`` (STL, OBJ, PLY).
 """
@@ -112,6 +126,7 @@ COLLISION_TOLERANCE = 0.0015     # m: the stacked cylinders follow the silhouett
 HANDLE_CHORD = 0.002             # m
 
 _SECTIONS = 96                   # segments of a revolved surface (18 um facet error at r = 33 mm)
+_HULL_SECTIONS = 48              # segments of a revolved collision hull (fewer vertices for the contact solver)
 
 
 class UnknownObjectError(ValueError):
@@ -152,6 +167,41 @@ def cylinder_stack(sil: np.ndarray, tol: float = COLLISION_TOLERANCE) -> tuple[C
     return tuple(pieces)
 
 
+def revolved_pieces(sil: np.ndarray, tol: float = COLLISION_TOLERANCE,
+                    sections: int = _HULL_SECTIONS) -> tuple[CollisionPiece, ...]:
+    """Collision pieces of a revolved silhouette (r, z), bottom to top. Where the radius's
+    slope does not increase over two or more intervals with some slope in them (a rounded
+    shoulder, a neck ring, the straight wall next to them) the solid is convex there: one
+    convex hull of its rings of ``sections`` points (inscribed: 0.11 mm inside at r = 50 mm
+    with 48). A constant radius alone is one exact cylinder; the rest (concave stretches: a
+    waist, the flare of a foot) is stacked cylinders within ``tol`` (``cylinder_stack``)."""
+    r, z = sil[:, 0], sil[:, 1]
+    slope = np.diff(r) / np.diff(z)
+    runs, a = [], 0                                     # maximal runs of intervals [a, b)
+    for b in range(1, len(slope) + 1):
+        if b == len(slope) or slope[b] > slope[b - 1] + 1e-9:
+            runs.append((a, b))
+            a = b
+    angles = 2.0 * np.pi * np.arange(sections) / sections
+    circle = np.column_stack([np.cos(angles), np.sin(angles)])
+    pieces: list[CollisionPiece] = []
+    rest: list[int] = []                                # silhouette points left to stack
+
+    def flush() -> None:
+        if len(rest) > 1:
+            pieces.extend(cylinder_stack(sil[rest[0]:rest[-1] + 1], tol))
+        rest.clear()
+    for a, b in runs:
+        if b - a >= 2 and np.abs(slope[a:b]).max() > 1e-9:
+            flush()
+            rings = [np.column_stack([r[i] * circle, np.full(sections, z[i])]) for i in range(a, b + 1)]
+            pieces.append(_hull_piece(np.vstack(rings)))
+        else:
+            rest.extend(range(a if not rest else rest[-1] + 1, b + 1))
+    flush()
+    return tuple(pieces)
+
+
 def _hull_piece(points: np.ndarray) -> CollisionPiece:
     hull = trimesh.convex.convex_hull(points)
     return CollisionPiece("convex", (), np.eye(4), hull)
@@ -165,7 +215,7 @@ def _box_piece(extents: tuple[float, float, float], z_bottom: float,
 
 def _revolved_object(name: str, sil: np.ndarray, mass: float) -> GraspObject:
     mesh = revolved_silhouette(sil, _SECTIONS)
-    return GraspObject(name, mesh, cylinder_stack(sil), mass)
+    return GraspObject(name, mesh, revolved_pieces(sil), mass)
 
 
 # ------------------------------------------------------------------ the six test objects
@@ -249,7 +299,7 @@ def jug() -> GraspObject:
     ring_of = np.rint(arc[nearest] / s_ring[1]).astype(int)
     handle = tuple(_hull_piece(tube.vertices[(ring_of >= lo) & (ring_of <= hi)])
                    for lo, hi in _chord_runs(centres, HANDLE_CHORD))
-    return GraspObject("jug", mesh, cylinder_stack(sil) + handle, 0.112)
+    return GraspObject("jug", mesh, revolved_pieces(sil) + handle, 0.112)
 
 
 def _chord_runs(path: np.ndarray, tol: float, overlap: int = 1) -> list[tuple[int, int]]:
@@ -309,7 +359,7 @@ def spray() -> GraspObject:
     trigger = rounded_box((0.028, -0.008, 0.176), (0.040, 0.008, 0.212), 0.004)
     mesh = union(revolved_silhouette(sil, _SECTIONS), head, nozzle, trigger)
     # The head and the trigger are convex: each is its own hull; the nozzle is a cylinder.
-    collision = cylinder_stack(sil) + (CollisionPiece("convex", (), np.eye(4), head),
+    collision = revolved_pieces(sil) + (CollisionPiece("convex", (), np.eye(4), head),
                                        CollisionPiece("cylinder", (0.006, 0.018), nozzle_pose),
                                        CollisionPiece("convex", (), np.eye(4), trigger))
     return GraspObject("spray", mesh, collision, 0.063)

@@ -4,9 +4,9 @@
   they lie on (outward).
 * ``cloud_for_planning``: a whole-surface cloud with roughly even spacing (a Poisson-disk
   sample), about area / spacing^2 points; at the default 4 mm spacing (seed 0) the six
-  test objects get bottle1 2565, bottle2 3903, jug 5515, rivella 2579, milk 4332, spray
-  3449 points (the seed's Fig. 14 counts 2273-3207 fingertip units *after* its curvature
-  filter; HFTS's eq. 1 keeps 2173, 3482, 4509, 2236, 2833, 2686 of these). The jug is a
+  test objects get bottle1 2565, bottle2 3903, jug 5582, rivella 2579, milk 4332, spray
+  3441 points (the seed's Fig. 14 counts 2273-3207 fingertip units *after* its curvature
+  filter; HFTS's eq. 1 keeps 2173, 3482, 4477, 2236, 2833, 2654 of these). The jug is a
   real 1.5 l jug and so larger than the seed's (2671 units): pass a larger spacing to match.
 * ``thin_cloud``: at most one point per ``spacing`` cube, for dense camera clouds.
 * ``camera_cloud``: what a depth camera sees from one side (a partial view): one ray per
@@ -31,7 +31,12 @@ Normals of a camera cloud: PCA over the k nearest neighbours (scipy's cKDTree), 
 eigenvector of the smallest eigenvalue, oriented toward the camera.
 
 Ray casting: trimesh's ``RayMeshIntersector`` (rtree-backed; embree is not installed),
-the first hit per ray, for the pixels inside the image of the mesh's vertices.
+the first hit per ray, for the pixels inside the image of the mesh's vertices, cast in
+projective image coordinates where every ray is parallel to one axis (``_first_hits``).
+Measured (seed 0, 320 x 240, camera_looking_at((0, 0, 0.12), 0.5, 0.3, 0.3); 2 shared,
+loaded cores): bottle1 3752 points in 0.30 s, bottle2 6134 / 0.31 s, jug 7716 / 0.62 s,
+rivella 3878 / 0.32 s, milk 6939 / 0.23 s, spray 5031 / 0.33 s; the hand-written caster
+it replaces took 0.06-0.28 s for the same hit counts. Planning clouds (4 mm): 0.14-0.40 s.
 """
 from __future__ import annotations
 
@@ -197,8 +202,10 @@ def _first_hits(mesh: trimesh.Trimesh, rotation: np.ndarray, eye: np.ndarray, fo
     pv, pu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
     pu, pv = pu.ravel().astype(float), pv.ravel().astype(float)
     rays = np.column_stack([(pu - cx) / focal, (pv - cy) / focal, np.ones(len(pu))])
-    # Cast in the camera frame: the rays run nearly along z there, so each ray's bounding box
-    # (what the r-tree is asked for candidate triangles) is thin and holds few triangles.
+    # Cast in projective image coordinates (x/z, y/z, -1/z): a projective map keeps lines
+    # straight and triangles planar, and it makes every pixel ray a line parallel to the third
+    # axis, along which -1/z grows with depth. So each ray's bounding box (what the r-tree is
+    # asked for candidate triangles) is a thin stick holding only the triangles on that pixel.
     # A ray from outside enters a closed surface through a triangle facing it, so for a
     # watertight mesh the back faces are left out (half the candidates).
     faces = np.asarray(mesh.faces)
@@ -206,10 +213,13 @@ def _first_hits(mesh: trimesh.Trimesh, rotation: np.ndarray, eye: np.ndarray, fo
         tri = cam_verts[faces]
         facing = np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), tri[:, 0]) < 0
         faces = faces[facing]
-    in_camera = trimesh.Trimesh(cam_verts, faces, process=False)
-    locations, index_ray, _ = in_camera.ray.intersects_location(
-        np.zeros((len(rays), 3)), rays, multiple_hits=False)
-    depth = np.asarray(locations)[:, 2]
+    inv_z = 1.0 / cam_verts[:, 2]
+    image = trimesh.Trimesh(np.column_stack([cam_verts[:, 0] * inv_z, cam_verts[:, 1] * inv_z, -inv_z]),
+                            faces, process=False)
+    start = np.column_stack([rays[:, :2], np.full(len(rays), -inv_z.max() - 1.0)])
+    locations, index_ray, _ = image.ray.intersects_location(
+        start, np.broadcast_to([0.0, 0.0, 1.0], (len(rays), 3)), multiple_hits=False)
+    depth = -1.0 / np.asarray(locations)[:, 2]
     order = np.argsort(index_ray)
     index_ray, depth = index_ray[order], depth[order]
     return depth, pu[index_ray], pv[index_ray]

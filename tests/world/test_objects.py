@@ -82,6 +82,39 @@ def test_the_jug_handle_makes_a_loop_and_the_trigger_a_gap(objects):
     assert len(trigger) > 50
 
 
+def test_the_jug_and_the_spray_are_modest_booleans(objects):
+    # unions of a few parts (manifold3d): one closed body of modest size, genus 1 for the jug
+    for name in ("jug", "spray"):
+        mesh = objects[name].mesh
+        assert len(mesh.faces) < 20000
+        assert mesh.body_count == 1
+    handle = objects["jug"].mesh.vertices
+    handle = handle[handle[:, 0] > 0.052]                   # outside the body wall, +x
+    assert handle[:, 0].max() == pytest.approx(0.090 + 0.008, abs=5e-4)     # 90 mm reach + tube
+    assert handle[:, 2].min() < 0.070 and handle[:, 2].max() > 0.185
+    assert np.abs(handle[:, 1]).max() == pytest.approx(0.0112, abs=2e-4)   # tube 22 mm wide
+
+
+def test_convex_parts_are_one_piece_each(objects):
+    # the revolved bodies: one hull per convex stretch, cylinders elsewhere; the spray's
+    # head and trigger are their own hulls and its nozzle a cylinder
+    most = {"bottle1": 12, "bottle2": 11, "rivella": 13, "cola_can": 4, "jug": 19, "spray": 13}
+    for name, n in most.items():
+        assert len(objects[name].collision) <= n
+    kinds = [p.shape for p in objects["spray"].collision]
+    assert kinds[-3:] == ["convex", "cylinder", "convex"]
+    nozzle = objects["spray"].collision[-2]
+    np.testing.assert_allclose(nozzle.pose[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)  # along x
+
+
+def test_distance_to_surface_is_exact_on_a_box():
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    p = np.random.default_rng(0).uniform(-0.08, 0.08, (500, 3))
+    q = np.abs(p) - 0.05
+    exact = np.where(q.max(axis=1) > 0, np.linalg.norm(np.maximum(q, 0.0), axis=1), -q.max(axis=1))
+    np.testing.assert_allclose(distance_to_surface(box, p), exact, atol=1e-8)
+
+
 def _grasped_surface(obj: GraspObject, n: int, seed: int) -> np.ndarray:
     """Surface points where a hand grasps: side walls (|n_z| < 0.7), not the cup's inside,
     not the spray's nozzle (a fillet between hulls)."""
