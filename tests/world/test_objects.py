@@ -116,15 +116,12 @@ def test_distance_to_surface_is_exact_on_a_box():
 
 
 def _grasped_surface(obj: GraspObject, n: int, seed: int) -> np.ndarray:
-    """Surface points where a hand grasps: side walls (|n_z| < 0.7), not the cup's inside,
-    not the spray's nozzle (a fillet between hulls)."""
+    """Surface points where a hand grasps: side walls (|n_z| < 0.7), not the cup's inside."""
     pts, faces = trimesh.sample.sample_surface(obj.mesh, n, seed=seed)
     normals = obj.mesh.face_normals[faces]
     keep = np.abs(normals[:, 2]) < 0.7
     if obj.name == "cup":
         keep &= np.einsum("ij,ij->i", normals[:, :2], pts[:, :2]) > 0
-    if obj.name == "spray":
-        keep &= ~((pts[:, 0] > 0.045) & (pts[:, 2] > 0.23))
     return pts[keep]
 
 
@@ -135,7 +132,7 @@ def test_collision_pieces_follow_the_mesh_where_a_hand_grasps(objects, name):
     assert len(pts) > 1000
     gap = np.abs(collision_signed_distance(obj.collision, pts))
     assert gap.max() < 0.003
-    if name in ("bottle1", "bottle2", "rivella", "cola_can"):      # the stacked cylinders
+    if name in ("bottle1", "bottle2", "rivella", "cola_can"):      # revolved: hulls and stacked cylinders
         assert gap.max() < 0.0016
     assert {p.shape for p in obj.collision} <= {"box", "cylinder", "sphere", "convex"}
     for piece in obj.collision:
@@ -165,8 +162,6 @@ def test_exposed_collision_surface_is_near_the_mesh(objects, name):
     pts = np.vstack(samples)
     exposed = collision_signed_distance(obj.collision, pts) > -1e-5
     pts = pts[exposed]
-    if name == "spray":
-        pts = pts[~((pts[:, 0] > 0.045) & (pts[:, 2] > 0.23))]
     assert len(pts) > 200
     assert distance_to_surface(obj.mesh, pts).max() < 0.003
 
