@@ -178,3 +178,21 @@ def test_thinning_a_camera_cloud_keeps_one_measured_point_per_cube(bottle):
     gap, _ = cKDTree(thin.points).query(dense.points)
     assert gap.max() < 0.004 * np.sqrt(3)                                # nothing left uncovered
     assert thin.source.endswith("|thin:0.004")
+
+
+def test_an_open_mesh_is_seen_through_its_opening():
+    # a box without its lid, seen from straight above: the rays through the opening hit the
+    # inside of the floor (a back face of an open surface, which is not culled)
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    box.apply_translation((0.0, 0.0, 0.05))
+    box.update_faces(box.face_normals[:, 2] < 0.5)               # drop the two lid triangles
+    assert not box.is_watertight
+    pose = camera_looking_at(np.array([0.0, 0.0, 0.05]), 0.5, 0.0, np.pi / 2)
+    cloud = camera_cloud(box, pose, depth_noise=NO_NOISE, seed=0)
+    floor = np.abs(cloud.points[:, 2]) < 1e-9
+    # the opening (0.45 m away) frames the floor (0.55 m away) to (0.45 / 0.55)^2 of itself;
+    # the rest of the opening shows the walls' inner faces
+    assert floor.sum() / len(cloud) == pytest.approx((0.45 / 0.55) ** 2, rel=0.03)
+    wall = np.abs(np.abs(cloud.points[~floor, :2]) - 0.05).min(axis=1) < 1e-9
+    assert wall.all()
+    assert (cloud.points[:, 2] < 0.1 - 1e-6).all()                 # no lid
