@@ -91,11 +91,20 @@ def swept_tube(path: np.ndarray, radius: float, y_scale: float = 1.0, sections: 
     half-axis ``radius`` in that plane, ``radius * y_scale`` across it (a flat handle), ends
     capped square to the path. manifold3d extrudes the ellipse along a straight axis in
     ``divisions`` steps and warps it onto the path (trimesh's ``sweep_polygon`` would need
-    shapely, which is not a dependency). The path's curvature radius must exceed ``radius``."""
+    shapely, which is not a dependency). The path's curvature radius must exceed ``radius``
+    (in its plane) or the tube would fold onto itself: ``MeshBuildError``."""
     path = np.asarray(path, float)
     if np.abs(path[:, 1]).max() > 1e-12:
         raise MeshBuildError("a swept tube's path must lie in the x-z plane (y = 0)")
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    step = np.diff(path, axis=0)
+    length = np.linalg.norm(step, axis=1)
+    unit = step / length[:, None]
+    turn = np.arccos(np.clip(np.einsum("ij,ij->i", unit[1:], unit[:-1]), -1.0, 1.0))
+    bend = 0.5 * (length[1:] + length[:-1]) / np.maximum(turn, 1e-12)    # curvature radius
+    if bend.min() <= radius:
+        raise MeshBuildError(f"a swept tube of radius {radius} m folds onto itself where its path "
+                             f"bends with radius {bend.min():.3g} m")
+    arc = np.concatenate([[0.0], np.cumsum(length)])
     tangent = np.gradient(path, arc, axis=0)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     normal = np.column_stack([tangent[:, 2], np.zeros(len(path)), -tangent[:, 0]])   # (normal, y, tangent) right-handed

@@ -291,3 +291,16 @@ def test_a_file_of_several_solids_is_concatenated_and_reported(tmp_path):
     assert report.warnings[0] == "2 meshes in the file were concatenated into one object"
     assert report.bodies == 2 and report.watertight
     assert report.mesh.extents == pytest.approx([0.14, 0.04, 0.04])
+
+
+def test_swept_tube_has_the_ellipse_area_times_length_and_refuses_folds():
+    from knowexec.world.meshes import MeshBuildError, swept_tube
+
+    t = np.linspace(0.0, np.pi, 200)                           # a half circle of radius 40 mm
+    path = np.column_stack([0.04 * np.sin(t), np.zeros(200), 0.04 * np.cos(t)])
+    tube = swept_tube(path, 0.008, 1.4, sections=64, divisions=120)
+    assert tube.is_watertight and tube.body_count == 1
+    # Pappus: the area of the cross-section times the path length of its centroid
+    assert tube.volume == pytest.approx(np.pi * 0.008 * 0.0112 * np.pi * 0.04, rel=0.01)
+    with pytest.raises(MeshBuildError, match="folds onto itself"):
+        swept_tube(path * 0.15, 0.008)                          # bends at 6 mm < 8 mm
