@@ -6,7 +6,8 @@ root (the 20 base partitions: the root level holds one node, so a search there h
 nothing to move to), hill-climb ``max_iter`` steps per level with eq. 16's acceptance,
 descend to a random child tuple, down to the fingertip units. The objective (eq. 15's
 theta) is ``Q - alpha R``: the epsilon metric of the tuple's contacts and the reachability
-residual from the table, which also gives the hand configuration (eq. 14).
+residual from the table (the distance to its nearest entry; the prioritised lookup that also
+gives the hand configuration, eq. 14, runs once, for the final contacts: only R enters theta).
 
 Eq. 16 divides theta by the tuple's penalty. With eq. 2 as printed (a unit's value grows
 to 1 away from rejected points and is 0.5 at them) a plain division would favour risky
@@ -48,7 +49,7 @@ ALPHA = 2.0
 #: Randomness zeta of eq. 16.
 ZETA = 0.002
 #: Table entries tried (refined, collision-checked) for the final contacts, nearest first.
-HAND_CANDIDATES = 8
+HAND_CANDIDATES = 4
 #: A fingertip centre farther than this from its target after refinement: the grasp is not reached.
 REACH_TOL = 0.004
 
@@ -137,6 +138,12 @@ class ObjectCollider:
         return bool(np.any(np.all(np.abs(local) < half[None], axis=2)))
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for (..., 3) arrays (np.cross's overhead dominates at this size)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def _fit_palm(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Weighted Kabsch: the rigid T minimising sum w |T src - dst|^2 (4x4)."""
     w = weights / weights.sum()
@@ -169,17 +176,18 @@ def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals:
     q = hand_model.clip(np.asarray(q, dtype=float))
     pose = hand_pose_for_contacts(hand_model, q, rows)
     lam2 = damping ** 2
+    chain_axes = [np.asarray(ch.axes, dtype=float) for ch in hand_model.chains]
     for _ in range(iterations):
         frames = hand_model.link_frames(q)                      # (3, 5, 4, 4): links 0-3, tip
         c, u = frames[:, 4, :3, 3], contact_direction(frames[:, 4])
         pose = _fit_palm(np.vstack([c, c + pad_length * u]), dst, wts)
         tgt = (target - pose[:3, 3]) @ pose[:3, :3]             # into the palm frame
         pad = -normals @ pose[:3, :3]
-        jac = hand_model.fingertip_jacobians(q)
         for f in range(3):
-            axes = np.stack([frames[f, j, :3, :3] @ hand_model.chains[f].axes[j] for j in range(4)])
-            jd = pad_length * np.cross(axes, u[f]).T                      # d(pad point - centre)/dq
-            jm = np.vstack([jac[f], np.sqrt(0.3) * jd])
+            axes = np.einsum("jab,jb->ja", frames[f, :4, :3, :3], chain_axes[f])    # joint axes, palm frame
+            jp = _cross(axes, c[f] - frames[f, :4, :3, 3]).T                      # d(centre)/dq
+            jd = pad_length * _cross(axes, u[f]).T                                # d(pad point - centre)/dq
+            jm = np.vstack([jp, np.sqrt(0.3) * jd])
             e = np.concatenate([tgt[f] - c[f], np.sqrt(0.3) * pad_length * (pad[f] - u[f])])
             q[4 * f:4 * f + 4] += jm.T @ np.linalg.solve(jm @ jm.T + lam2 * np.eye(6), e)
         q = hand_model.clip(q)
@@ -199,7 +207,6 @@ class _Eval:
     residual: float
     theta: float
     score: float
-    q: np.ndarray
 
 
 class _Objective:
@@ -218,11 +225,11 @@ class _Objective:
         lv = self.h.levels[depth]
         p, n = lv.position[node], lv.normal[node]
         quality = fast_epsilon(p, n, self.mu, self.n_edges, self.h.centre, self.h.size)
-        q, residual, _ = self.table.query(contact_features_one(p, n, self.radius))
+        residual = self.table.residual(contact_features_one(p, n, self.radius))
         theta = quality - self.alpha * residual
         w = float(np.min(lv.penalty[node]))                                  # eq. 10
         score = theta * w if theta >= 0.0 else theta / w
-        out = _Eval(quality, residual, theta, score, q)
+        out = _Eval(quality, residual, theta, score)
         self.memo[key] = out
         return out
 
@@ -280,10 +287,12 @@ def plan_grasp(cloud_points: np.ndarray, cloud_normals: np.ndarray, *, hand_mode
     if collider is None:
         collider = ObjectCollider(mesh=object_mesh) if object_mesh is not None else \
             ObjectCollider(points=np.asarray(cloud_points, dtype=float))
-    # the hand: the prioritised table entry first, then the next nearest entries, each
-    # refined; the first that reaches the contacts without touching the object wins
-    rows, _ = table.candidates(contact_features_one(points, normals, hand_model.fingertip_radius), hand_candidates)
-    starts = [final.q] + [table.q[r].astype(float) for r in rows if not np.array_equal(table.q[r], final.q)]
+    # the hand: the prioritised table entry (eq. 14's joint_g*) first, then the next nearest
+    # entries, each refined; the first that reaches the contacts without touching the object wins
+    feats = contact_features_one(points, normals, hand_model.fingertip_radius)
+    q_star, _, row_star = table.query(feats)
+    rows, _ = table.candidates(feats, hand_candidates)
+    starts = [q_star] + [table.q[r].astype(float) for r in rows if r != row_star]
     best = None
     for q0 in starts[:max(1, hand_candidates)]:
         q, pose, reach = refine_configuration(hand_model, q0, points, normals)

@@ -224,6 +224,11 @@ class ReachabilityTable:
         d, i = self.tree.query(feats * self.weights, k=min(k, self.size))
         return np.atleast_1d(i), np.atleast_1d(d)
 
+    def residual(self, feats: np.ndarray) -> float:
+        """R (eq. 13): the distance of a contact triple's m_g to the nearest table entry."""
+        d, _ = self.tree.query(feats * self.weights, k=1)
+        return float(d)
+
     def query(self, feats: np.ndarray) -> tuple[np.ndarray, float, int]:
         """(joint_g*, R, row) for one contact triple's ``features`` (eq. 14), prioritised by adaptability."""
         k = min(PRIORITY_K, self.size)
