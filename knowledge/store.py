@@ -87,6 +87,7 @@ _OUTCOME_STATES = {
     "failed": "ExecutionState_Failed", "failure": "ExecutionState_Failed",
     "timed_out": "ExecutionState_Failed", "timeout": "ExecutionState_Failed",
     "aborted": "ExecutionState_Failed", "error": "ExecutionState_Failed",
+    "safety_stop": "ExecutionState_Failed",
     "halted": "ExecutionState_Cancelled", "preempted": "ExecutionState_Cancelled",
     "cancelled": "ExecutionState_Cancelled", "canceled": "ExecutionState_Cancelled",
     "stopped": "ExecutionState_Cancelled",

@@ -397,7 +397,7 @@ def _learn_segment(demos, seg_id, role, state, insts, fc: sq.FrameChoice, pos, f
 
 
 def _speeds(demos, insts, p_a: np.ndarray, frames, contact: bool, free: bool) -> dict[str, float]:
-    """``max_speed``: 1.2 x the largest 95th-percentile speed of the instances; for a free
+    """``max_speed``: the largest 95th-percentile speed of the instances (never faster than the person); for a free
     motion (no force axis) ``min_rate``: 3 / the median duration of an instance (the error
     shrinks to 5 % in one demonstrated duration at least, as the person's motions did; a
     pass under force keeps the learned field's pace, which sets how much it thins); with a contact
@@ -418,7 +418,7 @@ def _speeds(demos, insts, p_a: np.ndarray, frames, contact: bool, free: bool) ->
         last = t >= t[-1] - 0.1
         finals.append(float(v[last].mean()))
         starts.append((p, v))
-    out = {"max_speed": _num(max(0.05, 1.2 * max(peaks)))} if peaks else {}
+    out = {"max_speed": _num(max(0.05, max(peaks)))} if peaks else {}
     durations = [float(demos[i.demo].t[i.closed(len(demos[i.demo].t))][-1] - demos[i.demo].t[i.start]) for i in insts]
     if free and durations and np.median(durations) > 0:      # a rolling pass keeps the DS's own pace
         # the DS's least contraction rate: |e| to 5 % (ln 20 ~ 3) within one demonstrated duration

@@ -243,6 +243,19 @@ def test_record_episode(kb):
     assert kb.is_empty()              # runs are not specs: the store still holds no task, segment, object
 
 
+def test_every_way_a_run_ends_is_recorded_as_an_episode(kb):
+    """The executive's terminal statuses (a safety stop was once refused) all map to a state."""
+    from knowexec.executive import tree
+
+    t0 = datetime(2025, 1, 2, tzinfo=timezone.utc)
+    ended = (tree.SUCCEEDED, tree.FAILED, tree.TIMED_OUT, tree.PREEMPTED, tree.HALTED, tree.SAFETY_STOP)
+    for i, status in enumerate(ended):
+        kb.record_episode(f"t{i}", status, t0, t0 + timedelta(seconds=1), f"/runs/{i}", {})
+    states = {r["task"]: r["state"] for r in kb.episodes()}
+    assert states["t0"] == "ExecutionState_Succeeded" and states["t5"] == "ExecutionState_Failed"
+    assert states["t4"] == "ExecutionState_Cancelled" and len(states) == len(ended)
+
+
 def test_persistent_store_survives_reopen(tmp_path, task_file):
     loc = tmp_path / "kb"
     with KnowledgeBase.open(loc, VOCAB) as k:
