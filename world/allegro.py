@@ -12,7 +12,10 @@ Joint order (12, finger-major): index j0..j3, middle j0..j3, thumb j0..j3 (the U
 joints 0-3, 4-7, 12-15).
 
 Collision boxes (``link_boxes``): every finger link is a box 0.0196 x 0.0275 x its
-length, centred half way along the link's z axis (the URDF's collision boxes); the
+length, centred half way along the link's z axis (the URDF's collision boxes), but the
+distal link's box stops where the fingertip sphere begins (tip offset - r: 0.0127 m
+for the fingers, 0.0283 m for the thumb at r = 0.014; the box's corners, 16.9 mm off
+its axis, would otherwise stand out of the 14 mm sphere all round and touch first); the
 thumb's first link (J12 -> J13) is the URDF's 0.0358 x 0.034 x 0.0455 box at
 (-0.0179, 0.009, 0.0145) (its length is not along z, so DESIGN.md's rule does not give
 it); the palm box 0.0408 x 0.1130 x 0.095 at (-0.0093, 0, -0.0475). Order (L = 13):
@@ -74,7 +77,12 @@ class FingerChain:
     box_centres: np.ndarray        # (4, 3)
 
 
-def _finger(name: str, base_xyz: tuple[float, float, float], base_roll: float) -> FingerChain:
+def _box_lengths(lengths: tuple[float, ...], radius: float) -> tuple[float, ...]:
+    """Link box lengths: the links' own, but the last stops where the fingertip sphere begins."""
+    return (*lengths[:-1], max(lengths[-1] - radius, 0.002))
+
+
+def _finger(name: str, base_xyz: tuple[float, float, float], base_roll: float, radius: float) -> FingerChain:
     """Fingers 0-2 of the URDF: one chain, different base offsets (DESIGN.md)."""
     lengths = (0.0164, 0.054, 0.0384, 0.0267)          # J0->J1, J1->J2, J2->J3, J3->tip
     origins = np.stack([_origin(base_xyz, (base_roll, 0.0, 0.0)),
@@ -82,22 +90,24 @@ def _finger(name: str, base_xyz: tuple[float, float, float], base_roll: float) -
                         _origin((0.0, 0.0, lengths[1])),
                         _origin((0.0, 0.0, lengths[2]))])
     axes = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
-    sizes = np.array([[*LINK_WIDTH, ln] for ln in lengths])
-    centres = np.array([[0.0, 0.0, ln / 2.0] for ln in lengths])
+    boxes = _box_lengths(lengths, radius)
+    sizes = np.array([[*LINK_WIDTH, ln] for ln in boxes])
+    centres = np.array([[0.0, 0.0, ln / 2.0] for ln in boxes])
     return FingerChain(name, origins, axes, np.array([0.0, 0.0, lengths[3]]),
                        np.array([-0.47, -0.196, -0.174, -0.227]),
                        np.array([0.47, 1.61, 1.709, 1.618]), sizes, centres)
 
 
-def _thumb() -> FingerChain:
+def _thumb(radius: float) -> FingerChain:
     lengths = (0.0177, 0.0514, 0.0423)                  # J13->J14, J14->J15, J15->tip
     origins = np.stack([_origin((-0.0182, 0.019333, -0.045987), (0.0, -1.65806, -1.5708)),
                         _origin((-0.027, 0.005, 0.0399)),
                         _origin((0.0, 0.0, lengths[0])),
                         _origin((0.0, 0.0, lengths[1]))])
     axes = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
-    sizes = np.array([THUMB_BASE_BOX_SIZE, *([*LINK_WIDTH, ln] for ln in lengths)])
-    centres = np.array([THUMB_BASE_BOX_CENTRE, *([0.0, 0.0, ln / 2.0] for ln in lengths)])
+    boxes = _box_lengths(lengths, radius)
+    sizes = np.array([THUMB_BASE_BOX_SIZE, *([*LINK_WIDTH, ln] for ln in boxes)])
+    centres = np.array([THUMB_BASE_BOX_CENTRE, *([0.0, 0.0, ln / 2.0] for ln in boxes)])
     return FingerChain("thumb", origins, axes, np.array([0.0, 0.0, lengths[2]]),
                        np.array([0.263, -0.105, -0.189, -0.162]),
                        np.array([1.396, 1.163, 1.644, 1.719]), sizes, centres)
@@ -269,9 +279,10 @@ def allegro_model(fingertip_radius: float = 0.014) -> HandModel:
     """The Allegro right hand, index, middle and thumb (DESIGN.md's published dimensions)."""
     if not fingertip_radius > 0.0:
         raise HandModelError(f"fingertip_radius must be > 0 m (got {fingertip_radius})")
-    chains = (_finger("index", (0.0, 0.0435, -0.001542), -0.0873),
-              _finger("middle", (0.0, 0.0, 0.0007), 0.0),
-              _thumb())
+    r = float(fingertip_radius)
+    chains = (_finger("index", (0.0, 0.0435, -0.001542), -0.0873, r),
+              _finger("middle", (0.0, 0.0, 0.0007), 0.0, r),
+              _thumb(r))
     names = tuple(f"{ch.name}_j{j}" for ch in chains for j in range(4))
     return HandModel(joint_names=names,
                      q_lower=np.concatenate([ch.q_lower for ch in chains]),
@@ -310,3 +321,24 @@ def hand_pose_for_contacts(model: HandModel, q: np.ndarray, contacts: np.ndarray
     out[:3, :3] = r
     out[:3, 3] = mu_x - r @ mu_t
     return out
+
+
+def squeeze_configuration(model: HandModel, q: np.ndarray, directions: np.ndarray, depth: float) -> np.ndarray:
+    """A joint target that pushes each fingertip ``depth`` m along its ``directions`` row
+    (palm frame, e.g. minus the contact normals): ``q + J_f^+ (depth d_f)`` per finger
+    (one linear step of the fingertip Jacobian's pseudo-inverse), clipped into the limits.
+
+    A position-controlled finger commanded there presses on the surface it meets first
+    with about the joint stiffness times the joint error: how a planned grasp is closed.
+    """
+    q = np.asarray(q, dtype=float)
+    d = np.asarray(directions, dtype=float)
+    if q.shape != (len(model.joint_names),) or d.shape != (len(FINGERS), 3):
+        raise HandModelError(f"squeeze_configuration takes q ({len(model.joint_names)},) and directions (3, 3); "
+                             f"got {q.shape} and {d.shape}")
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    jac = model.fingertip_jacobians(q)
+    out = q.copy()
+    for f in range(len(FINGERS)):
+        out[4 * f:4 * f + 4] += np.linalg.pinv(jac[f]) @ (depth * d[f])
+    return model.clip(out)

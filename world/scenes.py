@@ -28,6 +28,8 @@ import numpy as np
 from .arm_slide import ArmSlideWorld
 from .dough import DoughParams
 from .dough_table import DoughTableParams, DoughTableWorld
+from .hand import GraspTableParams, GraspTableWorld, bottle_cylinder
+from .objects import GraspObject
 from .kitchen import OVEN_POSE, KitchenParams, KitchenWorld
 from .slide import SlideParams, SlideWorld
 
@@ -57,6 +59,9 @@ ROBOTS: Mapping[str, Robot] = {r.name: r for r in (
     Robot("lwr", "joint_torques",
           "the 7-joint KUKA LWR 4 model (published DH lengths, limits, 16 kg, wrist F/T sensor), "
           "torque controlled"),
+    Robot("allegro", "hand_joints",
+          "the Allegro hand, index/middle/thumb, free-floating, joint position/torque control "
+          "(Command.hand_q / hand_torques, the palm driven to Command.hand_pose)"),
 )}
 
 
@@ -280,6 +285,35 @@ class _KitchenMaker:
         return KitchenWorld(KitchenParams(oven_pose=oven, **options), objects=poses or {"oven": oven})
 
 
+# ----------------------------------------------------------------------------- the grasp table
+
+def grasp_object(obj: Any) -> GraspObject:
+    """A rigid object to grasp: a ``GraspObject`` goes in as it is."""
+    if isinstance(obj, GraspObject):
+        return obj
+    raise SceneError(f"{_where(obj)}: the grasp table takes a GraspObject (knowexec.world.objects: a mesh, "
+                     "collision pieces and a mass); an object spec's mesh is not built into one here",
+                     obj=getattr(obj, "object", None), field="mesh")
+
+
+def _grasp_check(params: Mapping[str, Any]) -> None:
+    if len(params) != 1:
+        raise SceneError(f"the grasp table holds exactly one object, got {len(params)}: {sorted(params)}",
+                         field="name")
+    (key, p), = params.items()
+    if not isinstance(p, GraspObject):
+        raise SceneError(f"object {key!r}: expected a GraspObject, got {type(p).__name__}")
+
+
+class _GraspTableMaker:
+    """The grasp table from its one ``GraspObject``; options are ``GraspTableParams`` fields."""
+
+    options = frozenset(f.name for f in fields(GraspTableParams)) - {"obj"}
+
+    def __call__(self, params: Mapping[str, Any], **options: Any) -> Any:
+        return GraspTableWorld(GraspTableParams(obj=_one(params), **options))
+
+
 SCENES: Mapping[str, Scene] = {s.name: s for s in (
     Scene("drawer_cabinet", "a kitchen drawer on a prismatic slide with Stribeck friction (Chapter 1)",
           ("drawer",), {"point": _Maker(SlideWorld), "lwr": _Maker(ArmSlideWorld)}, slide_params,
@@ -291,6 +325,9 @@ SCENES: Mapping[str, Scene] = {s.name: s for s in (
           ("dough",), {"lwr": _DoughTableMaker()}, dough_placement, _example_dough, _dough_check),
     Scene("pancake_kitchen", "the LWR with a spatula beside an oven frame, for the RoboHow PR2 pancake specs",
           ("rigid",), {"lwr": _KitchenMaker()}, rigid_pose, lambda: {"oven": OVEN_POSE.copy()}),
+    Scene("grasp_table", "a table with one rigid object to grasp (Chapter 3), the free-floating Allegro hand above",
+          ("rigid",), {"allegro": _GraspTableMaker()}, grasp_object, lambda: {"object": bottle_cylinder()},
+          _grasp_check),
 )}
 
 

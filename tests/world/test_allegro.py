@@ -122,3 +122,20 @@ def test_hand_pose_for_contacts_recovers_a_known_pose(model):
     np.testing.assert_allclose(hand_pose_for_contacts(model, q, contacts), pose, atol=1e-12)
     with pytest.raises(HandModelError, match=r"\(3, 6\)"):
         hand_pose_for_contacts(model, q, contacts[:2])
+
+
+def test_squeeze_configuration_moves_each_fingertip_along_its_direction(model):
+    from knowexec.world.allegro import squeeze_configuration
+
+    q = (model.q_lower + model.q_upper) / 2
+    d = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    moved = model.fingertip_positions(squeeze_configuration(model, q, d, 0.002)) - model.fingertip_positions(q)
+    np.testing.assert_allclose(moved, 0.002 * d, atol=5e-5)     # one linear step: second order error
+
+
+def test_distal_boxes_stop_where_the_fingertip_sphere_begins(model):
+    poses, half = model.link_boxes(np.zeros(12))
+    tips = model.fingertip_positions(np.zeros(12))
+    for f, box in enumerate((3, 7, 11)):
+        far_end = poses[box, :3, 3] + poses[box, :3, 2] * half[box, 2]
+        assert np.linalg.norm(tips[f] - far_end) == pytest.approx(0.014, abs=1e-12)

@@ -1,0 +1,624 @@
+"""The Allegro hand (index, middle, thumb) in DART, free-floating above a table with one
+rigid object to grasp: the ``grasp_table`` scene's world.
+
+Modelling choices (each one place in this file):
+
+* **One source of truth.** The skeleton is built from ``world.allegro.HandModel``: the
+  same joint origins, axes, limits, link boxes, palm box and fingertip spheres
+  (r = 0.014 m) the planner uses, so the DART fingertips and the model agree to rounding.
+* **Masses** (:data:`LINK_MASSES`): the vendor URDF's link masses (finger links 0.0119,
+  0.065, 0.0355, 0.0096 kg and a 0.0168 kg fingertip; thumb 0.0176, 0.0119, 0.038,
+  0.0388 kg and the fingertip), the palm 0.68 kg (the URDF's 0.4154 kg plus the ring
+  finger this three-finger hand leaves out and the cabling the URDF omits), 1.08 kg in
+  all, the Allegro's published weight. Each link is a solid box for its inertia; the
+  fingertip sphere's mass sits on link 3.
+* **The palm** is the root of the skeleton on a ``FreeJoint`` whose six DOFs are
+  VELOCITY actuated: DART drives them to the commanded twist exactly (a kinematic base,
+  as if on an arm infinitely stiffer than the grasp), so contacts cannot push the palm
+  and a stiff PD on a free body (unstable against the fingers' 10 g links at 1 ms) is
+  not needed. Each step the commanded twist is ``palm_gain`` times the pose error
+  (capped at ``palm_speed`` m/s and ``palm_turn`` rad/s) towards ``Command.hand_pose``.
+* **Finger joints.** Position control is a PD per joint with gravity compensation,
+  ``tau = kp (q_d - q) - kd dq + g(q)``, its P and D parts as DART's joint spring and
+  damping (integrated implicitly, stable at any gain on links of grams) and ``g(q)`` as
+  a joint force. Torque control applies ``Command.hand_torques`` plus ``g(q)`` (the
+  Allegro firmware compensates gravity too). Always on: viscous joint damping
+  ``joint_damping`` and Coulomb joint friction ``joint_friction``. Joint limits are
+  enforced by DART's limit constraint. The P and D forces are not saturated (DART does
+  not clip spring forces); with the default gains they stay below the Allegro's ~0.7 N m.
+* **Contacts.** Bullet collision detection (it takes every primitive and convex hull
+  pieces, as ``MultiSphereConvexHullShape`` with spheres of 0.5 mm at the hull vertices);
+  DART's boxed LCP solver, Dantzig falling back to PGS when an LCP is infeasible
+  (DESIGN.md). Friction of a contact is DART's min of the two shapes': the hand's shapes
+  have 1.0, so a fingertip contact has the object's ``friction``. Self-collision is
+  checked between the fingers and between a finger and the palm, except the pairs that
+  touch by design (``HandModel.self_collision_pairs``).
+* **Sensing.** A fingertip's contact and force come from the last collision result,
+  filtered by the fingertip's sphere and the object's pieces (DESIGN.md); the force is
+  the object's force on the fingertip (world frame, summed over the contact points).
+* **The object** is one free body with the ``GraspObject``'s collision pieces as shapes,
+  its mass ``total_mass``; the inertia is the mesh's (trimesh, uniform density) scaled
+  to that mass, its centre of mass the mesh's (the fill is taken as spread like the
+  walls; ``set_fill_mass`` changes mass and inertia at run time, the next issue's pepper).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from knowexec.transforms import as_rigid, rotation_error
+from knowexec.world.allegro import FINGERS, HandModel, allegro_model
+from knowexec.world.interface import (
+    EE_COLUMNS,
+    Command,
+    FingertipState,
+    HandState,
+    ObjectState,
+    Observation,
+    Panel,
+    ee_trace_values,
+)
+from knowexec.world.objects import GraspObject
+
+_GRAVITY = (0.0, 0.0, -9.81)
+_HULL_SPHERE = 0.0005            # m, sphere radius at each convex hull vertex
+_HAND_FRICTION = 1.0
+
+#: Link masses (kg): per finger links 0-3 and the fingertip (URDF), and the palm (see module doc).
+LINK_MASSES: dict[str, tuple[float, ...]] = {
+    "index": (0.0119, 0.065, 0.0355, 0.0096, 0.0168),
+    "middle": (0.0119, 0.065, 0.0355, 0.0096, 0.0168),
+    "thumb": (0.0176, 0.0119, 0.038, 0.0388, 0.0168),
+}
+PALM_MASS = 0.68
+
+
+class HandWorldError(ValueError):
+    """A hand world built or commanded wrongly (names the parameter or command field)."""
+
+
+def hand_mass() -> float:
+    """The hand's total mass (kg): palm and three fingers."""
+    return PALM_MASS + sum(sum(m) for m in LINK_MASSES.values())
+
+
+@dataclass(frozen=True)
+class HandParams:
+    """The hand's controller and joint physics (SI; gains per joint or one for all)."""
+
+    kp: float | tuple[float, ...] = 3.0          # N m/rad, joint PD stiffness
+    kd: float | tuple[float, ...] = 0.03         # N m s/rad, joint PD damping
+    joint_damping: float = 0.002                 # N m s/rad, viscous friction (always on)
+    joint_friction: float = 0.002                # N m, Coulomb friction (always on)
+    palm_gain: float = 20.0                      # 1/s, palm twist per unit pose error
+    palm_speed: float = 0.5                      # m/s, palm speed cap
+    palm_turn: float = 3.0                       # rad/s, palm turn-rate cap
+    fingertip_radius: float = 0.014              # m (SynTouch)
+
+    def gains(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        kp = np.broadcast_to(np.asarray(self.kp, dtype=float), (n,)).copy()
+        kd = np.broadcast_to(np.asarray(self.kd, dtype=float), (n,)).copy()
+        if np.any(kp < 0.0) or np.any(kd < 0.0):
+            raise HandWorldError(f"HandParams.kp and kd must be >= 0 (got kp={self.kp}, kd={self.kd})")
+        return kp, kd
+
+
+def _isometry(dart: Any, m: np.ndarray) -> Any:
+    iso = dart.math.Isometry3()
+    iso.set_matrix(np.asarray(m, dtype=float))
+    return iso
+
+
+def _translation(p: Any) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, 3] = p
+    return t
+
+
+def _box_moment(mass: float, size: np.ndarray) -> np.ndarray:
+    x, y, z = size
+    return mass / 12.0 * np.diag([y * y + z * z, x * x + z * z, x * x + y * y])
+
+
+def _add_shape(body: Any, shape: Any, name: str, pose: np.ndarray, friction: float, dart: Any) -> Any:
+    node = body.createShapeNode(shape)
+    node.setName(name)
+    node.createVisualAspect()
+    node.createCollisionAspect()
+    node.createDynamicsAspect().setFrictionCoeff(float(friction))
+    node.setRelativeTransform(_isometry(dart, pose))
+    return node
+
+
+class AllegroHand:
+    """The hand's skeleton in a DART world, its controller and its fingertip sensing."""
+
+    def __init__(self, world: Any, model: HandModel, params: HandParams = HandParams(),
+                 palm_pose: np.ndarray | None = None, q0: np.ndarray | None = None,
+                 name: str = "allegro") -> None:
+        import dartpy as dart
+
+        self._dart = dart
+        self.model = model
+        self.params = params
+        self.name = name
+        n = len(model.joint_names)
+        self._kp, self._kd = params.gains(n)
+        skel = dart.dynamics.Skeleton(name)
+        root, palm = skel.createFreeJointAndBodyNodePair(None)
+        root.setName(f"{name}_palm_pose")
+        palm.setName(f"{name}_palm")
+        palm.setInertia(dart.dynamics.Inertia(PALM_MASS, list(model.palm_box_centre),
+                                              _box_moment(PALM_MASS, model.palm_box_size)))
+        _add_shape(palm, dart.dynamics.BoxShape(list(model.palm_box_size)), f"{name}_palm_box",
+                   _translation(model.palm_box_centre), _HAND_FRICTION, dart)
+        root.setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+        self._links: list[Any] = []
+        self._tips: list[Any] = []
+        for f, ch in enumerate(model.chains):
+            parent = palm
+            masses = LINK_MASSES[ch.name]
+            for j in range(4):
+                props = dart.dynamics.RevoluteJointProperties()
+                props.mAxis = list(map(float, ch.axes[j]))
+                props.mName = model.joint_names[4 * f + j]
+                joint, body = skel.createRevoluteJointAndBodyNodePair(
+                    parent, props, dart.dynamics.BodyNodeProperties())
+                body.setName(f"{name}_{ch.name}_link{j}")
+                joint.setTransformFromParentBodyNode(_isometry(dart, ch.joint_origins[j]))
+                joint.setLimitEnforcement(True)
+                joint.setPositionLowerLimit(0, float(ch.q_lower[j]))
+                joint.setPositionUpperLimit(0, float(ch.q_upper[j]))
+                joint.setCoulombFriction(0, float(params.joint_friction))
+                size, centre = ch.box_sizes[j], ch.box_centres[j]
+                m, com, moment = masses[j], centre, _box_moment(masses[j], size)
+                if j == 3:                            # the fingertip's mass sits on link 3
+                    m_tip = masses[4]
+                    com = (masses[j] * centre + m_tip * ch.tip) / (masses[j] + m_tip)
+                    moment = (_box_moment(masses[j], size)
+                              + _point_moment(masses[j], centre - com) + _point_moment(m_tip, ch.tip - com)
+                              + 0.4 * m_tip * params.fingertip_radius ** 2 * np.eye(3))
+                    m = masses[j] + m_tip
+                body.setInertia(dart.dynamics.Inertia(m, list(com), moment))
+                _add_shape(body, dart.dynamics.BoxShape(list(size)), f"{name}_{ch.name}_box{j}",
+                           _translation(centre), _HAND_FRICTION, dart)
+                if j == 3:
+                    tip = _add_shape(body, dart.dynamics.SphereShape(float(params.fingertip_radius)),
+                                     f"{name}_{ch.name}_tip", _translation(ch.tip), _HAND_FRICTION, dart)
+                    self._tips.append(tip)
+                self._links.append(body)
+                parent = body
+        skel.enableSelfCollisionCheck()
+        skel.disableAdjacentBodyCheck()
+        world.addSkeleton(skel)
+        self._skel = skel
+        self._root = root
+        self._palm = palm
+        self._n = n
+        self.tip_names = tuple(t.getName() for t in self._tips)
+        self._palm_target = np.eye(4) if palm_pose is None else as_rigid(palm_pose, "palm pose")
+        q_start = self.open_configuration() if q0 is None else self._check_q(q0, "q0")
+        self._q_target = q_start.copy()
+        self._torques: np.ndarray | None = None
+        self._position_mode = True
+        self.reset(q_start, self._palm_target)
+
+    # -- construction helpers ---------------------------------------------------------
+    def open_configuration(self) -> np.ndarray:
+        """The open hand: every joint at 0 but the thumb's opposition (J12) at its lower limit."""
+        q = np.zeros(self._n)
+        return self.model.clip(q)
+
+    def blacklist_in(self, filt: Any) -> None:
+        """Add to a DART ``BodyNodeCollisionFilter`` the hand's link pairs that touch by
+        design (all but ``HandModel.self_collision_pairs``)."""
+        bodies = [*self._links, self._palm]          # link_boxes order: finger links, then palm
+        checked = {tuple(p) for p in self.model.self_collision_pairs().tolist()}
+        for i in range(len(bodies)):
+            for j in range(i + 1, len(bodies)):
+                if (i, j) not in checked:
+                    filt.addBodyNodePairToBlackList(bodies[i], bodies[j])
+
+    def _check_q(self, q: Any, what: str) -> np.ndarray:
+        a = np.asarray(q, dtype=float)
+        if a.shape != (self._n,) or not np.isfinite(a).all():
+            raise HandWorldError(f"{what} must be {self._n} finite joint angles "
+                                 f"({', '.join(self.model.joint_names)}), got shape {a.shape}")
+        return a
+
+    # -- state ------------------------------------------------------------------------
+    @property
+    def skeleton(self) -> Any:
+        return self._skel
+
+    @property
+    def palm_body(self) -> Any:
+        return self._palm
+
+    def reset(self, q: Any, palm_pose: Any | None = None) -> None:
+        """Put the hand at ``q`` (and the palm at ``palm_pose``), at rest, targets there."""
+        q = self._check_q(q, "q")
+        if palm_pose is not None:
+            self._palm_target = as_rigid(palm_pose, "palm pose")
+        positions = np.concatenate([self._dart.dynamics.FreeJoint.convertToPositions(
+            _isometry(self._dart, self._palm_target)), q])
+        self._skel.setPositions(positions)
+        self._skel.setVelocities(np.zeros(6 + self._n))
+        self._q_target = q.copy()
+        self._position_mode = True
+        self._apply_mode()
+
+    @property
+    def q(self) -> np.ndarray:
+        return np.asarray(self._skel.getPositions())[6:]
+
+    @property
+    def dq(self) -> np.ndarray:
+        return np.asarray(self._skel.getVelocities())[6:]
+
+    def palm_pose(self) -> np.ndarray:
+        return np.asarray(self._palm.getWorldTransform().matrix())
+
+    def palm_target(self) -> np.ndarray:
+        return self._palm_target.copy()
+
+    def q_target(self) -> np.ndarray:
+        return self._q_target.copy()
+
+    def palm_twist(self) -> np.ndarray:
+        """[v; omega] of the palm frame's origin, world frame."""
+        v = np.asarray(self._palm.getLinearVelocity())
+        w = np.asarray(self._palm.getAngularVelocity())
+        return np.concatenate([v, w])
+
+    def fingertip_poses(self) -> np.ndarray:
+        """(3, 4, 4) fingertip frames (the sphere centres, link 3's axes), world frame."""
+        return np.stack([np.asarray(t.getWorldTransform().matrix()) for t in self._tips])
+
+    # -- control ----------------------------------------------------------------------
+    def command(self, cmd: Command) -> None:
+        """Take a command's hand fields (each held until the next command that has it)."""
+        if cmd.hand_pose is not None:
+            self._palm_target = as_rigid(cmd.hand_pose, "Command.hand_pose")
+        if cmd.hand_q is not None:
+            self._q_target = self.model.clip(self._check_q(cmd.hand_q, "Command.hand_q"))
+            self._position_mode = True
+        if cmd.hand_torques is not None:
+            self._torques = self._check_q(cmd.hand_torques, "Command.hand_torques")
+            if cmd.hand_q is None:
+                self._position_mode = False
+        elif cmd.hand_q is not None:
+            self._torques = None
+        self._apply_mode()
+
+    def _apply_mode(self) -> None:
+        kp = self._kp if self._position_mode else np.zeros(self._n)
+        kd = self._kd if self._position_mode else np.zeros(self._n)
+        for i in range(self._n):
+            dof = self._skel.getDof(6 + i)
+            dof.setSpringStiffness(float(kp[i]))
+            dof.setRestPosition(float(self._q_target[i]))
+            dof.setDampingCoefficient(float(kd[i] + self.params.joint_damping))
+
+    def before_step(self) -> np.ndarray:
+        """Set this step's joint forces (gravity compensation + torques) and palm twist;
+        returns the joint forces applied."""
+        skel = self._skel
+        tau = np.asarray(skel.getGravityForces())[6:].copy()   # g(q): M ddq + c + g = tau
+        if self._torques is not None:
+            tau += self._torques
+        p = self.params
+        pose = self.palm_pose()
+        v = p.palm_gain * (self._palm_target[:3, 3] - pose[:3, 3])
+        w = p.palm_gain * rotation_error(self._palm_target[:3, :3], pose[:3, :3])
+        v *= min(1.0, p.palm_speed / max(float(np.linalg.norm(v)), 1e-12))
+        w *= min(1.0, p.palm_turn / max(float(np.linalg.norm(w)), 1e-12))
+        commands = np.concatenate([w, v, tau])          # dartpy 6.20's FreeJoint velocity: [omega; v], world frame
+
+        skel.setCommands(commands)
+        return tau
+
+
+def _point_moment(mass: float, r: np.ndarray) -> np.ndarray:
+    """Parallel-axis term of a point mass at ``r`` from the centre of mass."""
+    return mass * (float(r @ r) * np.eye(3) - np.outer(r, r))
+
+
+# ----------------------------------------------------------------------------- the object
+
+def _object_inertia(obj: GraspObject) -> tuple[np.ndarray, np.ndarray]:
+    """Centre of mass and moment of inertia (about it) of ``obj`` at its ``total_mass``."""
+    mesh = obj.mesh
+    mass = obj.total_mass
+    if mesh.is_watertight and mesh.volume > 0.0:
+        scale = mass / float(mesh.mass)
+        return np.asarray(mesh.center_mass, dtype=float), np.asarray(mesh.moment_inertia) * scale
+    lo, hi = mesh.bounds
+    return 0.5 * (lo + hi), _box_moment(mass, hi - lo)
+
+
+def _piece_shape(piece: Any, dart: Any, where: str) -> Any:
+    size = tuple(float(s) for s in piece.size)
+    if piece.shape == "box" and len(size) == 3:
+        return dart.dynamics.BoxShape(list(size))
+    if piece.shape == "cylinder" and len(size) == 2:
+        return dart.dynamics.CylinderShape(size[0], size[1])
+    if piece.shape == "sphere" and len(size) == 1:
+        return dart.dynamics.SphereShape(size[0])
+    if piece.shape == "convex" and piece.mesh is not None:
+        hull = piece.mesh.convex_hull
+        return dart.dynamics.MultiSphereConvexHullShape([(_HULL_SPHERE, np.asarray(v, dtype=float))
+                                                         for v in hull.vertices])
+    raise HandWorldError(f"{where}: a collision piece must be a box (3 extents), cylinder (radius, height), "
+                         f"sphere (radius) or convex (with a mesh); got {piece.shape!r} of size {size}")
+
+
+class PlacedObject:
+    """A ``GraspObject`` as one free DART body (its collision pieces as shapes)."""
+
+    def __init__(self, world: Any, obj: GraspObject, pose: np.ndarray, name: str = "object") -> None:
+        import dartpy as dart
+
+        self._dart = dart
+        self.obj = obj
+        self._fill = float(obj.fill_mass)
+        if not obj.collision:
+            raise HandWorldError(f"object {obj.name!r} has no collision pieces; give GraspObject.collision "
+                                 "a box, cylinder, sphere or convex piece")
+        skel = dart.dynamics.Skeleton(name)
+        joint, body = skel.createFreeJointAndBodyNodePair(None)
+        body.setName(name)
+        self.piece_names = []
+        for k, piece in enumerate(obj.collision):
+            shape = _piece_shape(piece, dart, f"object {obj.name!r} collision piece {k}")
+            node = _add_shape(body, shape, f"{name}_piece{k}", np.asarray(piece.pose, dtype=float),
+                              obj.friction, dart)
+            self.piece_names.append(node.getName())
+        self._skel, self._body = skel, body
+        self._set_inertia()
+        world.addSkeleton(skel)
+        skel.setPositions(dart.dynamics.FreeJoint.convertToPositions(_isometry(dart, as_rigid(pose, "object pose"))))
+
+    @property
+    def body(self) -> Any:
+        return self._body
+
+    @property
+    def fill_mass(self) -> float:
+        return self._fill
+
+    @property
+    def mass(self) -> float:
+        return self.obj.mass + self._fill
+
+    def _set_inertia(self) -> None:
+        obj = GraspObject(self.obj.name, self.obj.mesh, self.obj.collision, self.obj.mass, self._fill,
+                          self.obj.friction)
+        com, moment = _object_inertia(obj)
+        self._body.setInertia(self._dart.dynamics.Inertia(obj.total_mass, list(com), moment))
+
+    def set_fill_mass(self, kg: float) -> None:
+        """What is poured in now (kg): the body's mass and inertia follow."""
+        if not (np.isfinite(kg) and kg >= 0.0):
+            raise HandWorldError(f"fill mass must be >= 0 kg, got {kg}")
+        self._fill = float(kg)
+        self._set_inertia()
+
+    def pose(self) -> np.ndarray:
+        return np.asarray(self._body.getWorldTransform().matrix())
+
+    def velocity(self) -> np.ndarray:
+        return np.asarray(self._body.getLinearVelocity())
+
+
+# ----------------------------------------------------------------------------- the world
+
+@dataclass(frozen=True)
+class GraspTableParams:
+    """The grasp table: one object on a table, the hand above it (world frame, SI).
+
+    The table top is the plane z = ``table_z``; ``object_pose`` is the object frame (its
+    bottom face's centre) in the world, by default standing on the table at the origin.
+    ``palm_pose`` / ``q0`` the hand's start (default 0.25 m above the object, fingers
+    pointing down, open).
+    """
+
+    obj: GraspObject
+    object_pose: np.ndarray | None = None
+    palm_pose: np.ndarray | None = None
+    q0: tuple[float, ...] | None = None
+    hand: HandParams = field(default_factory=HandParams)
+    table_z: float = 0.0
+    table_size: tuple[float, float, float] = (0.8, 0.8, 0.05)
+    table_friction: float = 0.6
+    dt: float = 0.001
+    seed: int = 0
+
+
+def default_palm_pose(height: float = 0.25) -> np.ndarray:
+    """The palm ``height`` m above the origin, fingers (palm z) pointing down, palm side (x) to -x."""
+    pose = np.eye(4)
+    pose[:3, :3] = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+    pose[:3, 3] = (0.0, 0.0, height)
+    return pose
+
+
+#: The true state the grasp table reports (``truth``), traced as ``true_<name>``.
+TRUTH = ("t", "palm_x", "palm_y", "palm_z", "object_x", "object_y", "object_z", "object_mass",
+         *(f"{f}_{k}" for f in FINGERS for k in ("contact", "fx", "fy", "fz")))
+
+
+class GraspTableWorld:
+    """The Allegro hand above a table with one rigid object: the ``World`` protocol.
+
+    Commands: ``Command.hand_pose`` (palm pose target), ``hand_q`` (joint position
+    targets) and ``hand_torques`` (joint torques, over gravity compensation); each is held
+    until a command brings it again. ``observe`` reports the palm as the end effector
+    (``position``, ``velocity``, ``orientation``), ``force`` the fingertips' summed force on
+    the object, ``hand`` (joints and fingertips) and ``objects["object"]``.
+    """
+
+    robot = "allegro"
+    senses = frozenset({"position", "velocity", "force", "orientation", "contact"})
+    trace_columns = (*EE_COLUMNS, *(f"q{i}" for i in range(12)), *(f"q_cmd{i}" for i in range(12)),
+                     *(f"true_{n}" for n in TRUTH))
+    plot_panels = (
+        Panel("palm and object height (m)", (("pos_z", "palm z"), ("true_object_z", "object z"))),
+        Panel("fingertip force z (N)", tuple((f"true_{f}_fz", f) for f in FINGERS)),
+        Panel("fingertip contact", tuple((f"true_{f}_contact", f) for f in FINGERS)),
+        Panel("joint angles (rad)", tuple((f"q{i}", n) for i, n in enumerate(allegro_model().joint_names))),
+    )
+
+    def __init__(self, params: GraspTableParams, model: HandModel | None = None) -> None:
+        import dartpy as dart
+
+        if not isinstance(params.obj, GraspObject):
+            raise HandWorldError(f"GraspTableParams.obj must be a GraspObject, got {type(params.obj).__name__}")
+        if not params.dt > 0.0:
+            raise HandWorldError(f"GraspTableParams.dt must be > 0 s, got {params.dt}")
+        self.params = params
+        self._dt = float(params.dt)
+        self._world = dart.simulation.World()
+        self._world.setTimeStep(self._dt)
+        self._world.setGravity(list(_GRAVITY))
+        solver = self._world.getConstraintSolver()
+        solver.setCollisionDetector(dart.collision.BulletCollisionDetector())
+        self._add_table(dart)
+        self.model = model or allegro_model(params.hand.fingertip_radius)
+        object_pose = _translation((0.0, 0.0, params.table_z)) if params.object_pose is None \
+            else as_rigid(params.object_pose, "GraspTableParams.object_pose")
+        palm_pose = default_palm_pose(params.table_z + 0.25 + float(params.obj.mesh.bounds[1, 2])) \
+            if params.palm_pose is None else params.palm_pose
+        self.hand = AllegroHand(self._world, self.model, params.hand, palm_pose,
+                                None if params.q0 is None else np.asarray(params.q0, dtype=float))
+        self.object = PlacedObject(self._world, params.obj, object_pose)
+        self.hand.blacklist_in(solver.getCollisionOption().collisionFilter)   # the solver's own filter
+        self._tip_index = {name: f for f, name in enumerate(self.hand.tip_names)}
+        self._object_shapes = frozenset(self.object.piece_names)
+        self._n = 0
+        self._tau = np.zeros(len(self.model.joint_names))
+        self._tip_contact = np.zeros(len(FINGERS), dtype=bool)
+        self._tip_force = np.zeros((len(FINGERS), 3))
+
+    def _add_table(self, dart: Any) -> None:
+        p = self.params
+        skel = dart.dynamics.Skeleton("table")
+        _, body = skel.createWeldJointAndBodyNodePair(None)
+        body.setName("table")
+        _add_shape(body, dart.dynamics.BoxShape(list(p.table_size)), "table_top",
+                   _translation((0.0, 0.0, p.table_z - p.table_size[2] / 2.0)), p.table_friction, dart)
+        self._world.addSkeleton(skel)
+
+    # -- protocol ---------------------------------------------------------------------
+    @property
+    def world(self) -> Any:
+        return self._world
+
+    @property
+    def t(self) -> float:
+        return self._n * self._dt
+
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    def set_fill_mass(self, kg: float) -> None:
+        """The object's fill (kg, the pepper poured in), from the next step on."""
+        self.object.set_fill_mass(kg)
+
+    def step(self, command: Command) -> None:
+        """Take the command's hand fields, set the joint forces and palm twist, step DART once."""
+        if command.joint_torques is not None:
+            raise HandWorldError("the grasp table's robot is the free-floating Allegro hand: command it with "
+                                 "Command.hand_q / hand_torques / hand_pose, not joint_torques")
+        self.hand.command(command)
+        self._tau = self.hand.before_step()
+        self._world.step()
+        self._n += 1
+        self._read_contacts()
+
+    def _read_contacts(self) -> None:
+        """Fingertip contacts and forces from the last collision result (fingertip sphere vs object)."""
+        contact = np.zeros(len(FINGERS), dtype=bool)
+        force = np.zeros((len(FINGERS), 3))
+        tips, obj = self._tip_index, self._object_shapes
+        for c in self._world.getLastCollisionResult().getContacts():
+            n1 = c.collisionObject1.getShapeFrame().getName()
+            n2 = c.collisionObject2.getShapeFrame().getName()
+            if n1 in tips and n2 in obj:
+                f, sign = tips[n1], 1.0          # Contact.force acts on collision object 1
+            elif n2 in tips and n1 in obj:
+                f, sign = tips[n2], -1.0
+            else:
+                continue
+            contact[f] = True
+            force[f] += sign * np.asarray(c.force)
+        self._tip_contact, self._tip_force = contact, force
+
+    def fingertip_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(3,) contact flags and (3, 3) forces on the fingertips (N, world) of the last step."""
+        return self._tip_contact.copy(), self._tip_force.copy()
+
+    def hand_contacts(self) -> list[tuple[str, str]]:
+        """Every contact of the hand's shapes (any link or the palm) in the last step, as
+        (hand shape, other shape) names; for a collision check of a planned grasp."""
+        out = []
+        prefix = self.hand.name + "_"
+        for c in self._world.getLastCollisionResult().getContacts():
+            n1 = c.collisionObject1.getShapeFrame().getName()
+            n2 = c.collisionObject2.getShapeFrame().getName()
+            if n1.startswith(prefix) != n2.startswith(prefix):
+                out.append((n1, n2) if n1.startswith(prefix) else (n2, n1))
+        return out
+
+    def observe(self) -> Observation:
+        hand = self.hand
+        palm = hand.palm_pose()
+        twist = hand.palm_twist()
+        tips = hand.fingertip_poses()
+        fingertips = {f: FingertipState(pose=tips[i], contact=bool(self._tip_contact[i]),
+                                        force=self._tip_force[i].copy())
+                      for i, f in enumerate(FINGERS)}
+        return Observation(t=self.t, position=palm[:3, 3].copy(), velocity=twist[:3].copy(),
+                           force=-self._tip_force.sum(axis=0), orientation=palm[:3, :3].copy(),
+                           objects={"object": ObjectState(pose=self.object.pose())},
+                           hand=HandState(q=hand.q, dq=hand.dq, fingertips=fingertips))
+
+    def perceive(self) -> None:
+        """Nothing slow to perceive (no camera in this scene)."""
+
+    def _truth_values(self) -> list[float]:
+        palm = self.hand.palm_pose()
+        obj = self.object.pose()
+        out = [self.t, *palm[:3, 3].tolist(), *obj[:3, 3].tolist(), self.object.mass]
+        for i in range(len(FINGERS)):
+            out += [float(self._tip_contact[i]), *self._tip_force[i].tolist()]
+        return out
+
+    def truth(self) -> dict[str, float]:
+        """True state of the last step: palm, object position and mass, fingertip contacts and forces."""
+        return dict(zip(TRUTH, self._truth_values()))
+
+    def trace_values(self, obs: Observation, command: Command) -> list[float]:
+        q = obs.hand.q if obs.hand is not None else self.hand.q
+        return [*ee_trace_values(obs, command), *q.tolist(), *self.hand.q_target().tolist(),
+                *self._truth_values()]
+
+    def hold_command(self, obs: Observation) -> Command:
+        """Hold still: the joints at their current angles, the palm where it is."""
+        return Command(hand_q=self.hand.q, hand_pose=self.hand.palm_pose())
+
+
+def bottle_cylinder(radius: float = 0.035, height: float = 0.2, mass: float = 0.3,
+                    friction: float = 0.5) -> GraspObject:
+    """A bottle-sized cylinder (the scene's example object until the object builders land)."""
+    import trimesh
+
+    from knowexec.world.objects import CollisionPiece
+
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=48)
+    mesh.apply_translation((0.0, 0.0, height / 2.0))                      # object frame: bottom centre
+    piece = CollisionPiece("cylinder", (radius, height), _translation((0.0, 0.0, height / 2.0)))
+    return GraspObject("cylinder", mesh, (piece,), mass=mass, friction=friction)
