@@ -26,8 +26,10 @@ Modelling choices (each one place in this file):
   ``joint_damping`` and Coulomb joint friction ``joint_friction``. Joint limits are
   enforced by DART's limit constraint. The P and D forces are not saturated (DART does
   not clip spring forces); with the default gains they stay below the Allegro's ~0.7 N m.
-* **Contacts.** Bullet collision detection (it takes every primitive and convex hull
-  pieces, as ``MultiSphereConvexHullShape`` with spheres of 0.5 mm at the hull vertices);
+* **Contacts.** Bullet collision detection (boxes, cylinders and spheres natively; a
+  convex piece as a ``MeshShape`` of its hull, read in through a temporary OBJ/URDF since
+  dartpy has no numpy mesh constructor; Bullet's ``MultiSphereConvexHullShape`` was tried
+  and rests a hull 7-27 mm off the table, its collision margin);
   DART's boxed LCP solver, Dantzig falling back to PGS when an LCP is infeasible
   (DESIGN.md). Friction of a contact is DART's min of the two shapes': the hand's shapes
   have 1.0, so a fingertip contact has the object's ``friction``. Self-collision is
@@ -63,7 +65,6 @@ from knowexec.world.interface import (
 from knowexec.world.objects import GraspObject
 
 _GRAVITY = (0.0, 0.0, -9.81)
-_HULL_SPHERE = 0.0005            # m, sphere radius at each convex hull vertex
 _HAND_FRICTION = 1.0
 
 #: Link masses (kg): per finger links 0-3 and the fingertip (URDF), and the palm (see module doc).
@@ -339,6 +340,26 @@ def _object_inertia(obj: GraspObject) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (lo + hi), _box_moment(mass, hi - lo)
 
 
+def _mesh_shape(mesh: Any, dart: Any) -> Any:
+    """A DART ``MeshShape`` of a trimesh mesh. dartpy 6 has no numpy constructor for one
+    (DESIGN.md): the mesh goes through an OBJ file and a one-link URDF that DART's loader
+    reads (assimp), in a temporary folder removed once the shape is in memory."""
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="knowexec_piece_") as tmp:
+        path = os.path.join(tmp, "piece.obj")
+        mesh.export(path)
+        urdf = os.path.join(tmp, "piece.urdf")
+        with open(urdf, "w", encoding="utf-8") as fh:
+            fh.write(f'<robot name="piece"><link name="piece"><collision><geometry><mesh filename="{path}"/>'
+                     '</geometry></collision></link></robot>')
+        skel = dart.utils.DartLoader().parseSkeleton(urdf)
+        if skel is None or skel.getNumBodyNodes() == 0 or skel.getBodyNode(0).getNumShapeNodes() == 0:
+            raise HandWorldError("a convex collision piece's mesh could not be read back by DART's mesh loader")
+        return skel.getBodyNode(0).getShapeNode(0).getShape()
+
+
 def _piece_shape(piece: Any, dart: Any, where: str) -> Any:
     size = tuple(float(s) for s in piece.size)
     if piece.shape == "box" and len(size) == 3:
@@ -348,9 +369,7 @@ def _piece_shape(piece: Any, dart: Any, where: str) -> Any:
     if piece.shape == "sphere" and len(size) == 1:
         return dart.dynamics.SphereShape(size[0])
     if piece.shape == "convex" and piece.mesh is not None:
-        hull = piece.mesh.convex_hull
-        return dart.dynamics.MultiSphereConvexHullShape([(_HULL_SPHERE, np.asarray(v, dtype=float))
-                                                         for v in hull.vertices])
+        return _mesh_shape(piece.mesh.convex_hull, dart)
     raise HandWorldError(f"{where}: a collision piece must be a box (3 extents), cylinder (radius, height), "
                          f"sphere (radius) or convex (with a mesh); got {piece.shape!r} of size {size}")
 

@@ -119,7 +119,13 @@ def test_a_closed_grasp_holds_the_cylinder_when_the_palm_lifts(model):
         heights.append(world.object.pose()[2, 3] - z0)
     assert heights[-1] > 0.04
     assert abs(heights[-1] - heights[300]) < 0.005          # no slipping out over the second
-    assert all(tip.contact for tip in world.observe().hand.fingertips.values())
+    obs = world.observe()
+    assert all(tip.contact for tip in obs.hand.fingertips.values())
+    # held at rest by the fingertips alone: their forces carry the object's weight
+    assert world.hand_contacts() and all(h.endswith("_tip") for h, _ in world.hand_contacts())
+    weight = 0.3 * 9.81
+    assert sum(tip.force[2] for tip in obs.hand.fingertips.values()) == pytest.approx(-weight, rel=0.05)
+    assert obs.force[2] == pytest.approx(weight, rel=0.05)      # the hand's force on the object
 
 
 def test_fill_mass_changes_the_object_body():
@@ -157,3 +163,30 @@ def test_the_scene_builds_the_hand_world_and_its_trace_rows_fit():
     assert set(obs.hand.fingertips) == {"index", "middle", "thumb"}
     with pytest.raises(ValueError, match="GraspObject"):
         build_scene("grasp_table", {"object": "bottle"}, robot="allegro")
+
+
+def test_an_object_of_box_and_convex_pieces_rests_on_the_table():
+    import trimesh
+
+    from knowexec.world.objects import CollisionPiece, GraspObject
+
+    lower = trimesh.creation.box((0.06, 0.08, 0.06))
+    lower.apply_translation((0.0, 0.0, 0.03))
+    upper = trimesh.creation.icosphere(subdivisions=1, radius=0.03)
+    upper.apply_translation((0.0, 0.0, 0.085))
+    mesh = trimesh.util.concatenate([lower, upper])
+    box_pose = np.eye(4)
+    box_pose[2, 3] = 0.03
+    obj = GraspObject("box_and_ball", mesh.convex_hull,
+                      (CollisionPiece("box", (0.06, 0.08, 0.06), box_pose),
+                       CollisionPiece("convex", (), np.eye(4), upper)), mass=0.2)
+    start = np.eye(4)
+    start[2, 3] = 0.01                                   # dropped from 1 cm
+    world = GraspTableWorld(GraspTableParams(obj=obj, object_pose=start))
+    for _ in range(600):
+        world.step(Command())
+    pose = world.object.pose()
+    assert pose[2, 3] == pytest.approx(0.0, abs=5e-4)   # the box's bottom on the table
+    np.testing.assert_allclose(pose[:2, 3], 0.0, atol=1e-3)
+    ball = world.object.body.getShapeNode(1).getShape()
+    assert ball.getBoundingBox().computeFullExtents()[2] == pytest.approx(upper.extents[2], rel=1e-6)
