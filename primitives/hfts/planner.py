@@ -45,11 +45,15 @@ from knowexec.primitives.hfts.reachability import ReachabilityTable, contact_dir
 from knowexec.world.allegro import hand_pose_for_contacts
 
 #: Weight alpha of the residual in theta = Q - alpha R (eq. 15; R in metres, Q dimensionless).
-ALPHA = 2.0
+ALPHA = 4.0
 #: Randomness zeta of eq. 16.
 ZETA = 0.002
 #: Table entries tried (refined, collision-checked) for the final contacts, nearest first.
 HAND_CANDIDATES = 4
+#: Refinement: the pad point's distance along the contact direction (m) and its weight
+#: against the fingertip centre's.
+PAD_LENGTH = 0.02
+PAD_WEIGHT = 0.3
 #: A fingertip centre farther than this from its target after refinement: the grasp is not reached.
 REACH_TOL = 0.004
 
@@ -159,8 +163,8 @@ def _fit_palm(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> np.ndarr
 
 
 def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals: np.ndarray,
-                         iterations: int = 20, damping: float = 0.01,
-                         pad_length: float = 0.02) -> tuple[np.ndarray, np.ndarray, float]:
+                         iterations: int = 20, damping: float = 0.01, pad_length: float | None = None,
+                         pad_weight: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """Joints and palm pose that put the fingertip centres at ``points + r normals`` with the
     pads facing the surface (the seed's local refinement when R != 0).
 
@@ -169,10 +173,12 @@ def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals:
     direction (onto ``-normal``) with one damped least-squares step per finger on the
     same six residuals. Returns (q, palm_pose, largest remaining fingertip-centre error, m).
     """
+    pad_length = PAD_LENGTH if pad_length is None else pad_length
+    pad_weight = PAD_WEIGHT if pad_weight is None else pad_weight
     rows = np.hstack([points, normals])
     target = points + hand_model.fingertip_radius * normals
     dst = np.vstack([target, target - pad_length * normals])
-    wts = np.array([1.0, 1.0, 1.0, 0.3, 0.3, 0.3])
+    wts = np.array([1.0, 1.0, 1.0, pad_weight, pad_weight, pad_weight])
     q = hand_model.clip(np.asarray(q, dtype=float))
     pose = hand_pose_for_contacts(hand_model, q, rows)
     lam2 = damping ** 2
@@ -187,8 +193,8 @@ def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals:
             axes = np.einsum("jab,jb->ja", frames[f, :4, :3, :3], chain_axes[f])    # joint axes, palm frame
             jp = _cross(axes, c[f] - frames[f, :4, :3, 3]).T                      # d(centre)/dq
             jd = pad_length * _cross(axes, u[f]).T                                # d(pad point - centre)/dq
-            jm = np.vstack([jp, np.sqrt(0.3) * jd])
-            e = np.concatenate([tgt[f] - c[f], np.sqrt(0.3) * pad_length * (pad[f] - u[f])])
+            jm = np.vstack([jp, np.sqrt(pad_weight) * jd])
+            e = np.concatenate([tgt[f] - c[f], np.sqrt(pad_weight) * pad_length * (pad[f] - u[f])])
             q[4 * f:4 * f + 4] += jm.T @ np.linalg.solve(jm @ jm.T + lam2 * np.eye(6), e)
         q = hand_model.clip(q)
         if np.max(np.abs(tgt - c)) < 1e-4:
