@@ -199,6 +199,7 @@ class AllegroHand:
         self._palm = palm
         self._n = n
         self.tip_names = tuple(t.getName() for t in self._tips)
+        self.tip_shapes = tuple(t.getShape() for t in self._tips)   # dartpy hands back these same objects
         self._palm_target = np.eye(4) if palm_pose is None else as_rigid(palm_pose, "palm pose")
         q_start = self.open_configuration() if q0 is None else self._check_q(q0, "q0")
         self._q_target = q_start.copy()
@@ -283,6 +284,7 @@ class AllegroHand:
         """Take a command's hand fields (each held until the next command that has it)."""
         if cmd.hand_pose is not None:
             self._palm_target = as_rigid(cmd.hand_pose, "Command.hand_pose")
+        before = (self._position_mode, self._q_target)
         if cmd.hand_q is not None:
             self._q_target = self.model.clip(self._check_q(cmd.hand_q, "Command.hand_q"))
             self._position_mode = True
@@ -292,7 +294,8 @@ class AllegroHand:
                 self._position_mode = False
         elif cmd.hand_q is not None:
             self._torques = None
-        self._apply_mode()
+        if before[0] != self._position_mode or not np.array_equal(before[1], self._q_target):
+            self._apply_mode()                   # the joint springs change only when asked to
 
     def _apply_mode(self) -> None:
         kp = self._kp if self._position_mode else np.zeros(self._n)
@@ -389,12 +392,14 @@ class PlacedObject:
         skel = dart.dynamics.Skeleton(name)
         joint, body = skel.createFreeJointAndBodyNodePair(None)
         body.setName(name)
-        self.piece_names = []
+        self.piece_names: list[str] = []
+        self.piece_shapes: list[Any] = []
         for k, piece in enumerate(obj.collision):
             shape = _piece_shape(piece, dart, f"object {obj.name!r} collision piece {k}")
             node = _add_shape(body, shape, f"{name}_piece{k}", np.asarray(piece.pose, dtype=float),
                               obj.friction, dart)
             self.piece_names.append(node.getName())
+            self.piece_shapes.append(shape)
         self._skel, self._body = skel, body
         self._set_inertia()
         world.addSkeleton(skel)
@@ -514,8 +519,10 @@ class GraspTableWorld:
                                 None if params.q0 is None else np.asarray(params.q0, dtype=float))
         self.object = PlacedObject(self._world, params.obj, object_pose)
         self.hand.blacklist_in(solver.getCollisionOption().collisionFilter)   # the solver's own filter
-        self._tip_index = {name: f for f, name in enumerate(self.hand.tip_names)}
-        self._object_shapes = frozenset(self.object.piece_names)
+        # contacts are matched by shape identity (pybind returns the registered wrapper of a
+        # shape, ~1 us; a frame's getName costs ~5-8 us and there are several contacts a step)
+        self._tip_index = {id(s): f for f, s in enumerate(self.hand.tip_shapes)}
+        self._object_shapes = frozenset(id(s) for s in self.object.piece_shapes)
         self._n = 0
         self._tau = np.zeros(len(self.model.joint_names))
         self._tip_contact = np.zeros(len(FINGERS), dtype=bool)
@@ -564,12 +571,11 @@ class GraspTableWorld:
         force = np.zeros((len(FINGERS), 3))
         tips, obj = self._tip_index, self._object_shapes
         for c in self._world.getLastCollisionResult().getContacts():
-            n1 = c.collisionObject1.getShapeFrame().getName()
-            n2 = c.collisionObject2.getShapeFrame().getName()
-            if n1 in tips and n2 in obj:
-                f, sign = tips[n1], 1.0          # Contact.force acts on collision object 1
-            elif n2 in tips and n1 in obj:
-                f, sign = tips[n2], -1.0
+            s1, s2 = id(c.collisionObject1.getShape()), id(c.collisionObject2.getShape())
+            if s1 in tips and s2 in obj:
+                f, sign = tips[s1], 1.0          # Contact.force acts on collision object 1
+            elif s2 in tips and s1 in obj:
+                f, sign = tips[s2], -1.0
             else:
                 continue
             contact[f] = True
