@@ -587,15 +587,21 @@ class GraspTableWorld:
         return self._tip_contact.copy(), self._tip_force.copy()
 
     def hand_contacts(self) -> list[tuple[str, str]]:
-        """Every contact of the hand's shapes (any link or the palm) in the last step, as
-        (hand shape, other shape) names; for a collision check of a planned grasp."""
-        out = []
+        """Every pair in contact of a hand shape (any link, fingertip or the palm) and something
+        else in the last step, as (hand shape, other shape) names, each pair once."""
+        return list(self.hand_penetrations())
+
+    def hand_penetrations(self) -> dict[tuple[str, str], float]:
+        """The hand's contacts of the last step (see ``hand_contacts``) with each pair's
+        deepest penetration (m)."""
+        out: dict[tuple[str, str], float] = {}
         prefix = self.hand.name + "_"
         for c in self._world.getLastCollisionResult().getContacts():
             n1 = c.collisionObject1.getShapeFrame().getName()
             n2 = c.collisionObject2.getShapeFrame().getName()
             if n1.startswith(prefix) != n2.startswith(prefix):
-                out.append((n1, n2) if n1.startswith(prefix) else (n2, n1))
+                key = (n1, n2) if n1.startswith(prefix) else (n2, n1)
+                out[key] = max(out.get(key, 0.0), float(c.penetrationDepth))
         return out
 
     def observe(self) -> Observation:
@@ -647,3 +653,71 @@ def bottle_cylinder(radius: float = 0.035, height: float = 0.2, mass: float = 0.
     mesh.apply_translation((0.0, 0.0, height / 2.0))                      # object frame: bottom centre
     piece = CollisionPiece("cylinder", (radius, height), _translation((0.0, 0.0, height / 2.0)))
     return GraspObject("cylinder", mesh, (piece,), mass=mass, friction=friction)
+
+
+# ----------------------------------------------------------------------------- executing a planned grasp
+
+@dataclass(frozen=True)
+class GraspTrial:
+    """What became of a planned grasp executed in DART (``try_grasp``)."""
+
+    palm_pose: np.ndarray                     # (4, 4) palm pose used (world)
+    collisions: tuple[tuple[str, str], ...]   # at the planned configuration: hand shapes touching
+                                              # anything but fingertip-on-object, (hand shape, other)
+    contacts: tuple[bool, ...]                # per finger, touching the object once closed
+    forces: np.ndarray                        # (3, 3) fingertip forces once closed (N, world)
+    lifted: float                             # how far the object rose while the palm rose ``lift`` (m)
+    lift: float                               # the palm's rise (m)
+    held_contacts: tuple[bool, ...]           # per finger, touching the object at the end
+
+    @property
+    def collision_free(self) -> bool:
+        return not self.collisions
+
+    @property
+    def holds(self) -> bool:
+        """Collision-free, and the object rose with the palm (>= 80 % of it) held by all three fingertips."""
+        return self.collision_free and self.lifted >= 0.8 * self.lift and all(self.held_contacts)
+
+
+def try_grasp(obj: GraspObject, q: np.ndarray, contacts: np.ndarray, *, object_pose: np.ndarray | None = None,
+              lift: float = 0.05, squeeze: float = 0.02, hand: HandParams = HandParams(),
+              close_steps: int = 300, lift_steps: int = 1000, max_tip_depth: float = 0.001) -> GraspTrial:
+    """Execute a planned grasp (issue 10, item 7) on ``obj`` standing on the table.
+
+    ``q``: the planned joint configuration; ``contacts``: (3, 6) the planned contacts
+    ``[point, outward normal]`` per finger in the object frame. The palm is put at the
+    pose that best matches the fingertips at ``q`` to the contacts (``hand_pose_for_contacts``)
+    with the hand at ``q`` (no approach path is planned: the hand is placed there), the
+    collision check is one step there (anything of the hand touching the object or the
+    table is a collision, but a fingertip on the object less than ``max_tip_depth`` deep), then the fingers close
+    ``squeeze`` m past the contacts (``squeeze_configuration``) for ``close_steps`` and the
+    palm rises ``lift`` m for ``lift_steps``.
+    """
+    from knowexec.world.allegro import hand_pose_for_contacts, squeeze_configuration
+
+    model = allegro_model(hand.fingertip_radius)
+    obj_pose = np.eye(4) if object_pose is None else as_rigid(object_pose, "object_pose")
+    q = np.asarray(q, dtype=float)
+    palm = obj_pose @ hand_pose_for_contacts(model, q, contacts)
+    world = GraspTableWorld(GraspTableParams(obj=obj, object_pose=obj_pose, palm_pose=palm,
+                                             q0=tuple(q.tolist()), hand=hand), model)
+    world.step(Command(hand_q=q))
+    tips = set(world.hand.tip_names)
+    objects = set(world.object.piece_names)
+    collisions = tuple(sorted((h, o) for (h, o), depth in world.hand_penetrations().items()
+                              if not (h in tips and o in objects and depth <= max_tip_depth)))
+    inward = -(np.asarray(contacts, dtype=float)[:, 3:] @ obj_pose[:3, :3].T) @ palm[:3, :3]   # palm frame
+    close = squeeze_configuration(model, q, inward, squeeze)
+    for _ in range(close_steps):
+        world.step(Command(hand_q=close))
+    touching, forces = world.fingertip_contacts()
+    z0 = world.object.pose()[2, 3]
+    target = palm.copy()
+    target[2, 3] += lift
+    for _ in range(lift_steps):
+        world.step(Command(hand_pose=target))
+    held, _ = world.fingertip_contacts()
+    return GraspTrial(palm_pose=palm, collisions=collisions, contacts=tuple(bool(c) for c in touching),
+                      forces=forces, lifted=float(world.object.pose()[2, 3] - z0), lift=float(lift),
+                      held_contacts=tuple(bool(c) for c in held))

@@ -190,3 +190,22 @@ def test_an_object_of_box_and_convex_pieces_rests_on_the_table():
     np.testing.assert_allclose(pose[:2, 3], 0.0, atol=1e-3)
     ball = world.object.body.getShapeNode(1).getShape()
     assert ball.getBoundingBox().computeFullExtents()[2] == pytest.approx(upper.extents[2], rel=1e-6)
+
+
+def test_try_grasp_reports_a_holding_grasp_and_a_colliding_one():
+    from knowexec.world.hand import try_grasp
+
+    good = try_grasp(bottle_cylinder(), GRASP_Q, GRASP_CONTACTS, lift_steps=600)
+    assert good.collision_free and all(good.contacts) and good.holds
+    assert good.lifted > 0.04
+    sunk = GRASP_CONTACTS.copy()
+    sunk[:, :3] -= 0.02 * sunk[:, 3:]                       # contacts 2 cm inside the surface
+    bad = try_grasp(bottle_cylinder(), GRASP_Q, sunk, close_steps=50, lift_steps=50)
+    assert not bad.collision_free and not bad.holds
+    assert any(o.startswith("object") for _, o in bad.collisions)
+    shifted = GRASP_CONTACTS.copy()
+    shifted[:, 0] -= 0.004                                  # the hand 4 mm towards -x: the thumb 4 mm in
+    thumb_in = try_grasp(bottle_cylinder(), GRASP_Q, shifted, close_steps=1, lift_steps=1)
+    assert thumb_in.collisions == (("allegro_thumb_tip", "object_piece0"),)
+    assert try_grasp(bottle_cylinder(), GRASP_Q, shifted, close_steps=1, lift_steps=1,
+                     max_tip_depth=0.01).collision_free
