@@ -12,6 +12,9 @@ Modelling choices (each one place in this file):
   finger this three-finger hand leaves out and the cabling the URDF omits), 1.08 kg in
   all, the Allegro's published weight. Each link is a solid box for its inertia; the
   fingertip sphere's mass sits on link 3.
+* **Mounted** on an arm (``AllegroHand(..., mount=body)``), the palm's free joint is
+  passive and a ``WeldJointConstraint`` holds it to the arm's body; no scene uses this
+  yet (the LWR's controllers do not know the hand's 1.08 kg).
 * **The palm** is the root of the skeleton on a ``FreeJoint`` whose six DOFs are
   VELOCITY actuated: DART drives them to the commanded twist exactly (a kinematic base,
   as if on an arm infinitely stiffer than the grasp), so contacts cannot push the palm
@@ -138,7 +141,11 @@ class AllegroHand:
 
     def __init__(self, world: Any, model: HandModel, params: HandParams = HandParams(),
                  palm_pose: np.ndarray | None = None, q0: np.ndarray | None = None,
-                 name: str = "allegro") -> None:
+                 name: str = "allegro", mount: Any | None = None, mount_offset: np.ndarray | None = None) -> None:
+        """``mount``: a DART body (an arm's flange or tool) to carry the hand, the palm at
+        ``mount_offset`` (4x4, default identity) in its frame, held by a weld constraint
+        (the palm's free joint is then passive and ``palm_pose`` / ``Command.hand_pose``
+        are not used); without it the palm is driven free-floating (module doc)."""
         import dartpy as dart
 
         self._dart = dart
@@ -155,7 +162,12 @@ class AllegroHand:
                                               _box_moment(PALM_MASS, model.palm_box_size)))
         _add_shape(palm, dart.dynamics.BoxShape(list(model.palm_box_size)), f"{name}_palm_box",
                    _translation(model.palm_box_centre), _HAND_FRICTION, dart)
-        root.setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+        self._mount = mount
+        if mount is None:
+            root.setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+        else:
+            offset = np.eye(4) if mount_offset is None else as_rigid(mount_offset, "mount_offset")
+            palm_pose = np.asarray(mount.getWorldTransform().matrix()) @ offset
         self._links: list[Any] = []
         self._tips: list[Any] = []
         for f, ch in enumerate(model.chains):
@@ -206,6 +218,8 @@ class AllegroHand:
         self._torques: np.ndarray | None = None
         self._position_mode = True
         self.reset(q_start, self._palm_target)
+        if mount is not None:                    # the weld holds the relative pose it is made at
+            world.getConstraintSolver().addConstraint(dart.constraint.WeldJointConstraint(mount, palm))
 
     # -- construction helpers ---------------------------------------------------------
     def open_configuration(self) -> np.ndarray:
@@ -313,6 +327,9 @@ class AllegroHand:
         tau = np.asarray(skel.getGravityForces())[6:].copy()   # g(q): M ddq + c + g = tau
         if self._torques is not None:
             tau += self._torques
+        if self._mount is not None:                             # carried: the palm's joint is passive
+            skel.setCommands(np.concatenate([np.zeros(6), tau]))
+            return tau
         p = self.params
         pose = self.palm_pose()
         v = p.palm_gain * (self._palm_target[:3, 3] - pose[:3, 3])
@@ -638,8 +655,9 @@ class GraspTableWorld:
                 *self._truth_values()]
 
     def hold_command(self, obs: Observation) -> Command:
-        """Hold still: the joints at their current angles, the palm where it is."""
-        return Command(hand_q=self.hand.q, hand_pose=self.hand.palm_pose())
+        """Hold still: the palm where it is, the joints at their targets (a grasp keeps its
+        squeeze: commanding the joints' current, deflected angles would let go)."""
+        return Command(hand_q=self.hand.q_target(), hand_pose=self.hand.palm_pose())
 
 
 def bottle_cylinder(radius: float = 0.035, height: float = 0.2, mass: float = 0.3,

@@ -209,3 +209,31 @@ def test_try_grasp_reports_a_holding_grasp_and_a_colliding_one():
     assert thumb_in.collisions == (("allegro_thumb_tip", "object_piece0"),)
     assert try_grasp(bottle_cylinder(), GRASP_Q, shifted, close_steps=1, lift_steps=1,
                      max_tip_depth=0.01).collision_free
+
+
+def test_a_hand_mounted_on_the_lwr_moves_with_its_flange(model):
+    import dartpy as dart
+
+    from knowexec.world.arm import ArmParams, LwrArm
+    from knowexec.world.hand import AllegroHand
+
+    world = dart.simulation.World()
+    world.setTimeStep(0.001)
+    world.setGravity([0.0, 0.0, -9.81])
+    arm = LwrArm(world, ArmParams())
+    offset = np.eye(4)
+    offset[2, 3] = 0.05                                     # the palm 5 cm beyond the tool body
+    hand = AllegroHand(world, model, mount=arm.tool_body, mount_offset=offset)
+    hand.blacklist_in(world.getConstraintSolver().getCollisionOption().collisionFilter)
+    q_target = (model.q_lower + model.q_upper) / 2
+    hand.command(Command(hand_q=q_target))
+    tau = np.zeros(7)
+    tau[0] = 5.0                                            # turn the arm about A1
+    for _ in range(300):
+        arm.apply_torques(np.asarray(arm.skeleton.getGravityForces()) + tau)
+        hand.before_step()
+        world.step()
+    flange = np.asarray(arm.tool_body.getWorldTransform().matrix())
+    assert abs(arm.q[0]) > 0.05                              # the arm moved
+    np.testing.assert_allclose(hand.palm_pose(), flange @ offset, atol=1e-3)
+    assert np.abs(hand.q - q_target).max() < 0.02            # the fingers still at their targets
