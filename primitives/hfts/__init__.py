@@ -4,7 +4,7 @@
 * ``hierarchy``: eqs. 3-8 (GP / thin-plate partitioning, node means, hop-h edges);
 * ``graph``: eqs. 9-12 (the product graph of 3 contacts, drawn lazily);
 * ``quality``: the epsilon metric Q (a fast exact path and the qhull reference);
-* ``reachability``: eqs. 13-15 (the table of hand configurations, its cache, adaptability);
+* ``reachability``: eqs. 13-14 and the adaptability A (the table of hand configurations, its cache);
 * ``planner``: eq. 16 and Alg. 1 (``build_hfts``, ``plan_grasp`` -> ``GraspPlan``).
 """
 from knowexec.primitives.hfts.planner import GraspPlan, ObjectCollider, build_hfts, plan_grasp

@@ -1,32 +1,38 @@
-"""The reachability lookup table T (Appendix E, Sec. III-D-2/3, eqs. 13-15, Sec. VI-A).
+"""The reachability lookup table T (Appendix E, Sec. III-D-2/3, eqs. 13-14 and A, Sec. VI-A).
 
 Offline, hand configurations are rejection-sampled uniformly within the joint limits and
 kept if (a) the hand does not collide with itself (python-fcl on the link boxes, the
 pairs ``HandModel.self_collision_pairs`` names; a vectorised bounding-sphere test first
-spares FCL the pairs that are far apart) and (b) their adaptability (eq. 15) exceeds
+spares FCL the pairs that are far apart) and (b) their adaptability A exceeds
 0.02. Each kept configuration is stored with the affine-invariant encoding m_g of its
 three fingertip contacts; a k-d tree over the encodings answers eq. 14,
 ``T: contacts -> (joint_g*, R)`` with the residual ``R = |m_g - m_g*|`` (eq. 13).
 
 Choices where the seed is not explicit:
 
-* **The fingertip contact.** A fingertip touches with its pad: the contact direction
-  (the force it applies) is link 3's +x axis, the side the finger curls towards; the
-  contact point is the sphere centre + r * that axis. The object side matches it with
-  the fingertip centre at ``p + r n`` and the force ``-n`` (n the outward normal).
+* **The fingertip contact.** A fingertip touches between its pad and its tip: the
+  contact direction (the force it applies) is link 3's +x axis (the side the finger curls
+  towards) turned ``PAD_ANGLE`` = 45 deg towards its +z (the tip). With the pad's +x
+  alone (0 deg) the table paired contacts with fingers lying along the surface: 0 of 16
+  grasps on a cylinder were collision free, 4 of 16 at 45 deg (60 and 75 deg: no better).
+  The object side matches it with the fingertip centre at ``p + r n`` and the force ``-n``
+  (n the outward normal).
 * **The encoding m_g.** The seed's m_g has 6 numbers for 3 contacts; we keep the
   triangle's 3 side lengths (fingertip centres) and give each contact's force direction
   two angles to the triangle: its component along the triangle's normal (elevation,
   signed by the finger order index -> middle -> thumb) and its cosine to the direction
   from the contact to the triangle's centroid (does it push inwards). 9 numbers, the
-  angles weighted by ``ANGLE_SCALE`` metres, so R is in metres. The cache stores the
-  unweighted features; the weights apply when the k-d tree is built (at load). (The 6-number variant,
-  elevations only, cannot tell a pad facing into the triangle from one facing out.)
+  angles weighted by ``ANGLE_SCALE`` metres, so R is in metres. (The 6-number variant,
+  elevations only, cannot tell a pad facing into the triangle from one facing out.) The
+  cache stores the unweighted features; the weights apply when the k-d tree is built.
   All of it is invariant to a rigid motion of the contacts (hence "affine invariant":
   the palm pose is found afterwards, ``hand_pose_for_contacts``).
-* **Adaptability (eq. 15).** ``A = sum_f sqrt(det(Jt_f Jt_f^T))``, Jt_f the two rows of
-  finger f's positional Jacobian along the contact's tangent plane (normal = the
-  contact direction above); m^2 / rad.
+* **Adaptability A** (printed unnumbered just before eq. 15):
+  ``A = sum_f sqrt(det(Jt_f Jt_f^T))``, Jt_f the two rows of finger f's positional
+  Jacobian along the contact's tangent plane (normal = the contact direction above),
+  m^2 / rad. Only ~5 % of uniform samples pass the seed's A > 0.02 with this hand model.
+* **In the search** R is the distance to the nearest entry (k = 1); the prioritised
+  lookup below gives the hand configuration for the final contacts.
 * **Prioritised lookup.** ``query`` takes the k = 8 nearest encodings; among those within
   ``PRIORITY_TOL`` (2 mm) of the nearest it returns the most adaptable (the seed's Fig. 6:
   the same contacts, several hands, the most adaptable wins).
@@ -109,7 +115,7 @@ def fingertip_contacts(hand_model, q: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def adaptability(hand_model, q: np.ndarray) -> np.ndarray:
-    """Eq. 15: sum over fingers of sqrt(det(Jt Jt^T)), Jt the tangential rows of J_f."""
+    """A (Sec. III-D-3): sum over fingers of sqrt(det(Jt Jt^T)), Jt the tangential rows of J_f."""
     _, u = fingertip_contacts(hand_model, q)
     jac = hand_model.fingertip_jacobians(q)                     # (..., 3, 3, 4)
     t1, t2 = tangent_basis(u)
