@@ -22,13 +22,15 @@ Modelling choices (each one place in this file):
   not needed. Each step the commanded twist is ``palm_gain`` times the pose error
   (capped at ``palm_speed`` m/s and ``palm_turn`` rad/s) towards ``Command.hand_pose``.
 * **Finger joints.** Position control is a PD per joint with gravity compensation,
-  ``tau = kp (q_d - q) - kd dq + g(q)``, its P and D parts as DART's joint spring and
+  ``tau = kp (q_s - q) - kd dq + g(q)``, its P and D parts as DART's joint spring and
   damping (integrated implicitly, stable at any gain on links of grams) and ``g(q)`` as
-  a joint force. Torque control applies ``Command.hand_torques`` plus ``g(q)`` (the
+  a joint force; the set point ``q_s`` moves to ``Command.hand_q`` at ``joint_speed``
+  rad/s at most (a step to a closed hand would otherwise throw 3 N m at 10 g links: the
+  object was hit at 2.9 m/s). Torque control applies ``Command.hand_torques`` plus ``g(q)`` (the
   Allegro firmware compensates gravity too). Always on: viscous joint damping
   ``joint_damping`` and Coulomb joint friction ``joint_friction``. Joint limits are
   enforced by DART's limit constraint. The P and D forces are not saturated (DART does
-  not clip spring forces); with the default gains they stay below the Allegro's ~0.7 N m.
+  not clip spring forces): kp = 3 N m/rad gives the Allegro's ~0.7 N m at 0.23 rad of error.
 * **Contacts.** Bullet collision detection (boxes, cylinders and spheres natively; a
   convex piece as a ``MeshShape`` of its hull, read in through a temporary OBJ/URDF since
   dartpy has no numpy mesh constructor; Bullet's ``MultiSphereConvexHullShape`` was tried
@@ -99,6 +101,7 @@ class HandParams:
     palm_gain: float = 20.0                      # 1/s, palm twist per unit pose error
     palm_speed: float = 0.5                      # m/s, palm speed cap
     palm_turn: float = 3.0                       # rad/s, palm turn-rate cap
+    joint_speed: float = 3.0                     # rad/s, the PD's set point moves to hand_q at most this fast
     fingertip_radius: float = 0.014              # m (SynTouch)
 
     def gains(self, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +109,8 @@ class HandParams:
         kd = np.broadcast_to(np.asarray(self.kd, dtype=float), (n,)).copy()
         if np.any(kp < 0.0) or np.any(kd < 0.0):
             raise HandWorldError(f"HandParams.kp and kd must be >= 0 (got kp={self.kp}, kd={self.kd})")
+        if not self.joint_speed > 0.0:
+            raise HandWorldError(f"HandParams.joint_speed must be > 0 rad/s (got {self.joint_speed})")
         return kp, kd
 
 
@@ -152,6 +157,7 @@ class AllegroHand:
         self.model = model
         self.params = params
         self.name = name
+        self._dt = float(world.getTimeStep())
         n = len(model.joint_names)
         self._kp, self._kd = params.gains(n)
         skel = dart.dynamics.Skeleton(name)
@@ -263,6 +269,7 @@ class AllegroHand:
         self._skel.setPositions(positions)
         self._skel.setVelocities(np.zeros(6 + self._n))
         self._q_target = q.copy()
+        self._rest = q.copy()
         self._position_mode = True
         self._apply_mode()
 
@@ -301,6 +308,8 @@ class AllegroHand:
         before = (self._position_mode, self._q_target)
         if cmd.hand_q is not None:
             self._q_target = self.model.clip(self._check_q(cmd.hand_q, "Command.hand_q"))
+            if not self._position_mode:
+                self._rest = self.q                  # the set point starts where the joints are
             self._position_mode = True
         if cmd.hand_torques is not None:
             self._torques = self._check_q(cmd.hand_torques, "Command.hand_torques")
@@ -317,7 +326,7 @@ class AllegroHand:
         for i in range(self._n):
             dof = self._skel.getDof(6 + i)
             dof.setSpringStiffness(float(kp[i]))
-            dof.setRestPosition(float(self._q_target[i]))
+            dof.setRestPosition(float(self._rest[i]))
             dof.setDampingCoefficient(float(kd[i] + self.params.joint_damping))
 
     def before_step(self) -> np.ndarray:
@@ -327,6 +336,12 @@ class AllegroHand:
         tau = np.asarray(skel.getGravityForces())[6:].copy()   # g(q): M ddq + c + g = tau
         if self._torques is not None:
             tau += self._torques
+        if self._position_mode and not np.array_equal(self._rest, self._q_target):
+            step = self.params.joint_speed * self._dt
+            moved = np.clip(self._q_target - self._rest, -step, step)
+            self._rest = self._rest + moved
+            for i in np.flatnonzero(moved):
+                skel.getDof(6 + int(i)).setRestPosition(float(self._rest[i]))
         if self._mount is not None:                             # carried: the palm's joint is passive
             skel.setCommands(np.concatenate([np.zeros(6), tau]))
             return tau

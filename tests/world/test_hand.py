@@ -237,3 +237,17 @@ def test_a_hand_mounted_on_the_lwr_moves_with_its_flange(model):
     assert abs(arm.q[0]) > 0.05                              # the arm moved
     np.testing.assert_allclose(hand.palm_pose(), flange @ offset, atol=1e-3)
     assert np.abs(hand.q - q_target).max() < 0.02            # the fingers still at their targets
+
+
+def test_the_set_point_moves_at_the_joint_speed(model):
+    from knowexec.world.hand import HandParams
+
+    world = _world(hand=HandParams(joint_speed=2.0))
+    q0 = world.hand.q
+    target = q0.copy()
+    target[1] = 1.5                                         # index J1: 1.5 rad away
+    for _ in range(250):
+        world.step(Command(hand_q=target))
+    assert world.hand.q[1] == pytest.approx(0.5, abs=0.05)  # 2 rad/s for 0.25 s, lagging a little
+    with pytest.raises(HandWorldError, match="joint_speed"):
+        _world(hand=HandParams(joint_speed=0.0))
