@@ -270,9 +270,69 @@ class HandModel:
         keep = np.where(palm_pair, np.maximum(seg[i], seg[j]) >= first_free, fin[i] != fin[j])
         return np.stack([i[keep], j[keep]], axis=1)
 
+    def self_collision(self, q: np.ndarray, *, chunk: int = 20_000) -> np.ndarray:
+        """(..., 12) -> (...,) whether the hand collides with itself at ``q``.
+
+        Tests, vectorised over the batch: every box pair of ``self_collision_pairs`` (the
+        separating-axis test of two oriented boxes, Gottschalk, Lin, Manocha 1996, its 15
+        axes), each fingertip sphere against the other fingertips and against the boxes of
+        the other fingers and the palm (sphere-box: the centre's distance to the box <= r).
+        Exact for these shapes (it agrees with python-fcl's box and sphere tests).
+        """
+        qf, lead = self._flat(q)
+        out = np.empty(qf.shape[0], dtype=bool)
+        for start in range(0, qf.shape[0], chunk):
+            out[start:start + chunk] = self._self_collision(qf[start:start + chunk])
+        return out.reshape(lead)
+
+    def _self_collision(self, qf: np.ndarray) -> np.ndarray:
+        poses, half = self.link_boxes(qf)                       # (N, L, 4, 4), (L, 3)
+        rot, centre = poses[..., :3, :3], poses[..., :3, 3]
+        pairs = self.self_collision_pairs()
+        i, j = pairs[:, 0], pairs[:, 1]
+        gap = centre[:, j] - centre[:, i]                          # (N, P, 3)
+        reach = (np.linalg.norm(half[i], axis=1) + np.linalg.norm(half[j], axis=1)) ** 2
+        cand, pc = np.nonzero(np.einsum("npa,npa->np", gap, gap) <= reach)   # within bounding spheres
+        hit = np.zeros(qf.shape[0], dtype=bool)
+        overlap = _boxes_overlap(rot[cand, i[pc]], centre[cand, i[pc]], half[i[pc]],
+                                 rot[cand, j[pc]], centre[cand, j[pc]], half[j[pc]])
+        hit[cand[overlap]] = True
+        tips = self.fingertip_positions(qf)                    # (N, 3, 3)
+        r = self.fingertip_radius
+        for f, g in ((0, 1), (0, 2), (1, 2)):
+            hit |= np.einsum("na,na->n", tips[:, f] - tips[:, g], tips[:, f] - tips[:, g]) <= (2 * r) ** 2
+        fin = self.link_finger()
+        for f in range(len(self.chains)):
+            boxes = np.flatnonzero(fin != f)                    # other fingers' links and the palm
+            local = np.einsum("nlba,nlb->nla", rot[:, boxes], tips[:, f, None, :] - centre[:, boxes])
+            outside = np.maximum(np.abs(local) - half[boxes], 0.0)
+            hit |= (np.einsum("nla,nla->nl", outside, outside) <= r * r).any(axis=1)
+        return hit
+
     def clip(self, q: np.ndarray) -> np.ndarray:
         """``q`` clipped into the joint limits."""
         return np.clip(q, self.q_lower, self.q_upper)
+
+
+def _boxes_overlap(ra: np.ndarray, ca: np.ndarray, ea: np.ndarray,
+                   rb: np.ndarray, cb: np.ndarray, eb: np.ndarray) -> np.ndarray:
+    """Whether oriented boxes overlap: rotations (M, 3, 3), centres (M, 3), half extents
+    (M, 3) -> (M,): no separating axis among the 15 of the separating-axis theorem."""
+    ea, eb = ea.T, eb.T                                                # half extents (3, M)
+    r = np.einsum("kba,kbc->ack", ra, rb)                              # (3, 3, M): B's axes in A's frame
+    t = np.einsum("kba,kb->ak", ra, cb - ca)                           # (3, M): B's centre in A's frame
+    abs_r = np.abs(r) + 1e-12                                          # parallel edges: no false cross axis
+    sep = np.any(np.abs(t) > ea + np.einsum("ijk,jk->ik", abs_r, eb), axis=0)
+    t_b = np.einsum("ijk,ik->jk", r, t)
+    sep |= np.any(np.abs(t_b) > eb + np.einsum("ijk,ik->jk", abs_r, ea), axis=0)
+    for i in range(3):
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        for j in range(3):
+            j1, j2 = (j + 1) % 3, (j + 2) % 3
+            lhs = np.abs(t[i2] * r[i1, j] - t[i1] * r[i2, j])
+            rhs = ea[i1] * abs_r[i2, j] + ea[i2] * abs_r[i1, j] + eb[j1] * abs_r[i, j2] + eb[j2] * abs_r[i, j1]
+            sep |= lhs > rhs
+    return ~sep
 
 
 def allegro_model(fingertip_radius: float = 0.014) -> HandModel:

@@ -139,3 +139,25 @@ def test_distal_boxes_stop_where_the_fingertip_sphere_begins(model):
     for f, box in enumerate((3, 7, 11)):
         far_end = poses[box, :3, 3] + poses[box, :3, 2] * half[box, 2]
         assert np.linalg.norm(tips[f] - far_end) == pytest.approx(0.014, abs=1e-12)
+
+
+def test_self_collision_agrees_with_fcl(model):
+    pairs, fin = model.self_collision_pairs(), model.link_finger()
+
+    def fcl_says(q):
+        if _boxes_collide(model, q, pairs):
+            return True
+        poses, half = model.link_boxes(q)
+        boxes = [fcl.CollisionObject(fcl.Box(*(2 * h)), fcl.Transform(p[:3, :3], p[:3, 3])) for p, h in zip(poses, half)]
+        tips = [fcl.CollisionObject(fcl.Sphere(model.fingertip_radius), fcl.Transform(t))
+                for t in model.fingertip_positions(q)]
+        hit = lambda a, b: fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0  # noqa: E731
+        return (any(hit(tips[f], tips[g]) for f, g in ((0, 1), (0, 2), (1, 2)))
+                or any(hit(tips[f], boxes[k]) for f in range(3) for k in range(13) if fin[k] != f))
+
+    q = np.random.default_rng(5).uniform(model.q_lower, model.q_upper, (150, 12))
+    mine = model.self_collision(q)
+    expected = np.array([fcl_says(x) for x in q])
+    assert 0.1 < expected.mean() < 0.9                       # both kinds are in the sample
+    np.testing.assert_array_equal(mine, expected)
+    assert model.self_collision(q.reshape(3, 50, 12)).shape == (3, 50)
