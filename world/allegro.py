@@ -21,9 +21,13 @@ thumb's first link (J12 -> J13) is the URDF's 0.0358 x 0.034 x 0.0455 box at
 it); the palm box 0.0408 x 0.1130 x 0.095 at (-0.0093, 0, -0.0475). Order (L = 13):
 index links 0-3, middle links 0-3, thumb links 0-3, palm.
 
+``self_collision_pairs`` lists the box pairs a self-collision check tests and
+``self_collision`` runs the check on a whole batch (separating axes, numpy).
+
 ``hand_pose_for_contacts`` is the issue's "hand pose from the affine transform between
 contacts and fingertips": the rigid transform (Kabsch) that best maps the fingertip
-centres at ``q`` onto the contacts pushed out along their normals by the fingertip radius.
+centres at ``q`` onto the contacts pushed out along their normals by the fingertip radius;
+``squeeze_configuration`` the joint target that closes a planned grasp.
 """
 from __future__ import annotations
 
