@@ -242,11 +242,33 @@ def _solve3(a, i0, j0, b, i1, j1, c, i2, j2, rhs, x):
     return True
 
 
+@numba.njit(cache=True, inline="always")
+def _a_norm(v, rho):
+    """|a| of the plane whose traces are ``v``: v_k = alpha + beta x rho_k solved for beta
+    from two differences (beta x d = w: beta = d x w / |d|^2 + lam d), then alpha."""
+    d1x, d1y, d1z = rho[0, 0] - rho[1, 0], rho[0, 1] - rho[1, 1], rho[0, 2] - rho[1, 2]
+    d2x, d2y, d2z = rho[0, 0] - rho[2, 0], rho[0, 1] - rho[2, 1], rho[0, 2] - rho[2, 2]
+    w1x, w1y, w1z = v[0, 0] - v[1, 0], v[0, 1] - v[1, 1], v[0, 2] - v[1, 2]
+    w2x, w2y, w2z = v[0, 0] - v[2, 0], v[0, 1] - v[2, 1], v[0, 2] - v[2, 2]
+    dd = d1x * d1x + d1y * d1y + d1z * d1z
+    b0x, b0y, b0z = (d1y * w1z - d1z * w1y) / dd, (d1z * w1x - d1x * w1z) / dd, (d1x * w1y - d1y * w1x) / dd
+    nx, ny, nz = d1y * d2z - d1z * d2y, d1z * d2x - d1x * d2z, d1x * d2y - d1y * d2x
+    rx = w2x - (b0y * d2z - b0z * d2y)
+    ry = w2y - (b0z * d2x - b0x * d2z)
+    rz = w2z - (b0x * d2y - b0y * d2x)
+    lam = (rx * nx + ry * ny + rz * nz) / (nx * nx + ny * ny + nz * nz)
+    bx, by, bz = b0x + lam * d1x, b0y + lam * d1y, b0z + lam * d1z
+    ax = v[0, 0] - (by * rho[0, 2] - bz * rho[0, 1])
+    ay = v[0, 1] - (bz * rho[0, 0] - bx * rho[0, 2])
+    az = v[0, 2] - (bx * rho[0, 1] - by * rho[0, 0])
+    return math.sqrt(ax * ax + ay * ay + az * az + bx * bx + by * by + bz * bz)
+
+
 @numba.njit(cache=True)
-def _facet_value(v, forces, hmat, tol, witness):
+def _facet_value(v, forces, rho, tol, witness):
     """Is the plane ``a . w = 1`` a facet? ``v[k] = M_k^T a`` is its trace in contact k's
     force space, so ``a . w_kj - 1 = v_k . f_kj - 1``. Returns (code, value) as
-    ``_plane_value``; ``hmat`` gives |a| from v (a = G^+ v)."""
+    ``_plane_value``."""
     m, e = forces.shape[0], forces.shape[1]
     vn = 0.0
     for k in range(m):
@@ -273,14 +295,7 @@ def _facet_value(v, forces, hmat, tol, witness):
                 witness[0] = ihi
                 witness[1] = ilo
                 return 0, 0.0
-    na = 0.0
-    for i in range(hmat.shape[0]):
-        acc = 0.0
-        for k in range(m):
-            for c in range(3):
-                acc += hmat[i, 3 * k + c] * v[k, c]
-        na += acc * acc
-    na = math.sqrt(na)
+    na = _a_norm(v, rho)
     if hi <= t:
         return 1, 1.0 / na
     return 1, -1.0 / na
@@ -302,28 +317,27 @@ def _epsilon_nb(w, forces, rho, tol, stop_at_nonpositive):
     if found:
         return v0
     m, e = forces.shape[0], forces.shape[1]
-    g = np.zeros((3 * m, 6))
-    for k in range(m):
-        for c in range(3):
-            g[3 * k + c, c] = 1.0
-        rx, ry, rz = rho[k, 0], rho[k, 1], rho[k, 2]
-        # beta x rho = -[rho]x beta
-        g[3 * k + 0, 4] = rz
-        g[3 * k + 0, 5] = -ry
-        g[3 * k + 1, 3] = -rz
-        g[3 * k + 1, 5] = rx
-        g[3 * k + 2, 3] = ry
-        g[3 * k + 2, 4] = -rx
-    u, sv, vt = np.linalg.svd(g)
-    if sv[5] <= 1e-9 * sv[0]:
-        return 0.0                  # the wrenches span less than R^6: not force closure
-    phi = u[:, 6:].T.copy()         # (3, 9)
-    hmat = np.empty((6, 3 * m))
-    for i in range(6):
-        for r in range(3 * m):
-            hmat[i, r] = u[r, i] / sv[i]
+    # Phi's rows: the three pairwise squeezes y_i = rho_j - rho_i, y_j = rho_i - rho_j (no
+    # net force, no net torque: sum y_k = 0, sum rho_k x y_k = 0), the left null space of G
+    d01 = rho[1] - rho[0]
+    d02 = rho[2] - rho[0]
+    d12 = rho[2] - rho[1]
+    cr = np.array([d01[1] * d02[2] - d01[2] * d02[1], d01[2] * d02[0] - d01[0] * d02[2],
+                   d01[0] * d02[1] - d01[1] * d02[0]])
+    if math.sqrt(cr @ cr) <= 1e-9 * math.sqrt(d01 @ d01) * math.sqrt(d02 @ d02):
+        return 0.0                  # collinear contacts: the wrenches span less than R^6
+    # phi[k, r] is the vector row r of Phi applies to contact k's v
+    phi = np.zeros((3, 3, 3))
+    for c in range(3):
+        phi[0, 0, c] = -d01[c]
+        phi[1, 0, c] = d01[c]
+        phi[0, 1, c] = -d02[c]
+        phi[2, 1, c] = d02[c]
+        phi[1, 2, c] = -d12[c]
+        phi[2, 2, c] = d12[c]
     full = np.array([0, e // 3, (2 * e) // 3])
-    # per contact: edges (point + direction), vertices (point + 2 directions), polygon (point)
+    # per contact: edges (point + direction), vertices (point + 2 directions), polygon
+    # (point), and their images under Phi_k
     ep = np.empty((m, e, 3))
     ez = np.empty((m, e, 3))
     vp = np.empty((m, e, 3))
@@ -334,54 +348,6 @@ def _epsilon_nb(w, forces, rho, tol, stop_at_nonpositive):
     inhi = np.empty((m, e))
     outlo = np.empty((m, e))
     outhi = np.empty((m, e))
-    for k in range(m):
-        for j in range(e):
-            f0 = forces[k, j]
-            f1 = forces[k, (j + 1) % e]
-            z = np.cross(f0, f1)
-            ez[k, j] = z
-            # p on both planes v.f0 = 1, v.f1 = 1: p = x f0 + y f1
-            g00 = f0 @ f0
-            g01 = f0 @ f1
-            g11 = f1 @ f1
-            dd = g00 * g11 - g01 * g01
-            x = (g11 - g01) / dd
-            y = (g00 - g01) / dd
-            ep[k, j] = x * f0 + y * f1
-            vp[k, j] = f0 / g00
-            # along the edge's line v = p + s z, contact k's other vertices stay on one side
-            # of the plane exactly for s in [inlo, inhi] (hull side a.w <= 1) or
-            # [outlo, outhi] (a.w >= 1): c_i + s d_i <= 0 resp. >= 0
-            lo_in, hi_in, lo_out, hi_out = -np.inf, np.inf, -np.inf, np.inf
-            pj = x * f0 + y * f1
-            for i in range(e):
-                if i == j or i == (j + 1) % e:
-                    continue
-                fi = forces[k, i]
-                ci = pj @ fi - 1.0
-                di = z @ fi
-                if di > 0.0:
-                    hi_in = min(hi_in, -ci / di)
-                    lo_out = max(lo_out, -ci / di)
-                elif di < 0.0:
-                    lo_in = max(lo_in, -ci / di)
-                    hi_out = min(hi_out, -ci / di)
-            sl = 1e-9 * (1.0 + abs(lo_in)) if np.isfinite(lo_in) else 0.0
-            inlo[k, j] = lo_in - sl
-            sl = 1e-9 * (1.0 + abs(hi_in)) if np.isfinite(hi_in) else 0.0
-            inhi[k, j] = hi_in + sl
-            sl = 1e-9 * (1.0 + abs(lo_out)) if np.isfinite(lo_out) else 0.0
-            outlo[k, j] = lo_out - sl
-            sl = 1e-9 * (1.0 + abs(hi_out)) if np.isfinite(hi_out) else 0.0
-            outhi[k, j] = hi_out + sl
-            zz = z / math.sqrt(z @ z)
-            vz1[k, j] = zz
-            vz2[k, j] = np.cross(f0, zz) / math.sqrt(g00)
-        fm = np.empty((3, 3))
-        for t in range(3):
-            fm[t] = forces[k, full[t]]
-        pp[k] = np.linalg.solve(fm, np.ones(3))
-    # images under Phi_k (the 3x3 block of Phi acting on contact k's v)
     ea = np.empty((m, e, 3))
     eb = np.empty((m, e, 3))
     va1 = np.empty((m, e, 3))
@@ -389,14 +355,65 @@ def _epsilon_nb(w, forces, rho, tol, stop_at_nonpositive):
     vb = np.empty((m, e, 3))
     pb = np.empty((m, 3))
     for k in range(m):
-        blk = phi[:, 3 * k:3 * k + 3].copy()
         for j in range(e):
-            ea[k, j] = blk @ ez[k, j]
-            eb[k, j] = blk @ ep[k, j]
-            va1[k, j] = blk @ vz1[k, j]
-            va2[k, j] = blk @ vz2[k, j]
-            vb[k, j] = blk @ vp[k, j]
-        pb[k] = blk @ pp[k]
+            j1 = (j + 1) % e
+            f0x, f0y, f0z = forces[k, j, 0], forces[k, j, 1], forces[k, j, 2]
+            f1x, f1y, f1z = forces[k, j1, 0], forces[k, j1, 1], forces[k, j1, 2]
+            zx, zy, zz = f0y * f1z - f0z * f1y, f0z * f1x - f0x * f1z, f0x * f1y - f0y * f1x
+            g00 = f0x * f0x + f0y * f0y + f0z * f0z
+            g01 = f0x * f1x + f0y * f1y + f0z * f1z
+            g11 = f1x * f1x + f1y * f1y + f1z * f1z
+            dd = g00 * g11 - g01 * g01
+            x = (g11 - g01) / dd
+            y = (g00 - g01) / dd
+            px, py, pz = x * f0x + y * f1x, x * f0y + y * f1y, x * f0z + y * f1z   # on v.f0 = v.f1 = 1
+            ez[k, j, 0], ez[k, j, 1], ez[k, j, 2] = zx, zy, zz
+            ep[k, j, 0], ep[k, j, 1], ep[k, j, 2] = px, py, pz
+            vp[k, j, 0], vp[k, j, 1], vp[k, j, 2] = f0x / g00, f0y / g00, f0z / g00
+            # along the edge's line v = p + s z, contact k's other vertices stay on one side
+            # of the plane exactly for s in [inlo, inhi] (hull side a.w <= 1) or
+            # [outlo, outhi] (a.w >= 1): c_i + s d_i <= 0 resp. >= 0
+            lo_in, hi_in, lo_out, hi_out = -np.inf, np.inf, -np.inf, np.inf
+            for i in range(e):
+                if i == j or i == j1:
+                    continue
+                fx, fy, fz = forces[k, i, 0], forces[k, i, 1], forces[k, i, 2]
+                ci = px * fx + py * fy + pz * fz - 1.0
+                di = zx * fx + zy * fy + zz * fz
+                if di > 0.0:
+                    hi_in = min(hi_in, -ci / di)
+                    lo_out = max(lo_out, -ci / di)
+                elif di < 0.0:
+                    lo_in = max(lo_in, -ci / di)
+                    hi_out = min(hi_out, -ci / di)
+            inlo[k, j] = lo_in - 1e-9 * (1.0 + abs(lo_in)) if np.isfinite(lo_in) else lo_in
+            inhi[k, j] = hi_in + 1e-9 * (1.0 + abs(hi_in)) if np.isfinite(hi_in) else hi_in
+            outlo[k, j] = lo_out - 1e-9 * (1.0 + abs(lo_out)) if np.isfinite(lo_out) else lo_out
+            outhi[k, j] = hi_out + 1e-9 * (1.0 + abs(hi_out)) if np.isfinite(hi_out) else hi_out
+            zn = math.sqrt(zx * zx + zy * zy + zz * zz)
+            ux, uy, uz = zx / zn, zy / zn, zz / zn
+            sg = math.sqrt(g00)
+            vz1[k, j, 0], vz1[k, j, 1], vz1[k, j, 2] = ux, uy, uz
+            vz2[k, j, 0] = (f0y * uz - f0z * uy) / sg
+            vz2[k, j, 1] = (f0z * ux - f0x * uz) / sg
+            vz2[k, j, 2] = (f0x * uy - f0y * ux) / sg
+        # the polygon's point: v.f = 1 for three of its vertices, v = sum of the rows' duals
+        a0, a1, a2 = forces[k, full[0]], forces[k, full[1]], forces[k, full[2]]
+        c12 = np.array([a1[1] * a2[2] - a1[2] * a2[1], a1[2] * a2[0] - a1[0] * a2[2], a1[0] * a2[1] - a1[1] * a2[0]])
+        c20 = np.array([a2[1] * a0[2] - a2[2] * a0[1], a2[2] * a0[0] - a2[0] * a0[2], a2[0] * a0[1] - a2[1] * a0[0]])
+        c01 = np.array([a0[1] * a1[2] - a0[2] * a1[1], a0[2] * a1[0] - a0[0] * a1[2], a0[0] * a1[1] - a0[1] * a1[0]])
+        det = a0[0] * c12[0] + a0[1] * c12[1] + a0[2] * c12[2]
+        for c in range(3):
+            pp[k, c] = (c12[c] + c20[c] + c01[c]) / det
+        for r in range(3):
+            b0, b1, b2 = phi[k, r, 0], phi[k, r, 1], phi[k, r, 2]
+            for j in range(e):
+                ea[k, j, r] = b0 * ez[k, j, 0] + b1 * ez[k, j, 1] + b2 * ez[k, j, 2]
+                eb[k, j, r] = b0 * ep[k, j, 0] + b1 * ep[k, j, 1] + b2 * ep[k, j, 2]
+                va1[k, j, r] = b0 * vz1[k, j, 0] + b1 * vz1[k, j, 1] + b2 * vz1[k, j, 2]
+                va2[k, j, r] = b0 * vz2[k, j, 0] + b1 * vz2[k, j, 1] + b2 * vz2[k, j, 2]
+                vb[k, j, r] = b0 * vp[k, j, 0] + b1 * vp[k, j, 1] + b2 * vp[k, j, 2]
+            pb[k, r] = b0 * pp[k, 0] + b1 * pp[k, 1] + b2 * pp[k, 2]
     v = np.empty((m, 3))
     rhs = np.empty(3)
     s = np.empty(3)
@@ -422,7 +439,7 @@ def _epsilon_nb(w, forces, rho, tol, stop_at_nonpositive):
                         v[0, i] = ep[0, a, i] + s[0] * ez[0, a, i]
                         v[1, i] = ep[1, b, i] + s[1] * ez[1, b, i]
                         v[2, i] = ep[2, c, i] + s[2] * ez[2, c, i]
-                    code, val = _facet_value(v, forces, hmat, tol, witness)
+                    code, val = _facet_value(v, forces, rho, tol, witness)
                 else:
                     idx[0], idx[1] = a, (a + 1) % e
                     idx[2], idx[3] = e + b, e + (b + 1) % e
@@ -453,7 +470,7 @@ def _epsilon_nb(w, forces, rho, tol, stop_at_nonpositive):
                             v[kp, i] = pp[kp, i]
                             v[ke, i] = ep[ke, b, i] + s[0] * ez[ke, b, i]
                             v[kv, i] = vp[kv, c, i] + s[1] * vz1[kv, c, i] + s[2] * vz2[kv, c, i]
-                        code, val = _facet_value(v, forces, hmat, tol, witness)
+                        code, val = _facet_value(v, forces, rho, tol, witness)
                     else:
                         for t in range(3):
                             idx[t] = kp * e + full[t]
