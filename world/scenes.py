@@ -19,8 +19,10 @@ Mistakes raise ``SceneError`` (a ValueError) naming the object and field.
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,7 +31,8 @@ from .arm_slide import ArmSlideWorld
 from .dough import DoughParams
 from .dough_table import DoughTableParams, DoughTableWorld
 from .hand import GraspTableParams, GraspTableWorld, bottle_cylinder
-from .objects import GraspObject
+from .objects import OBJECTS, GraspObject, MeshError, MeshWarning, UnknownObjectError, load_mesh_object
+from .objects import grasp_object as shipped_object
 from .kitchen import OVEN_POSE, KitchenParams, KitchenWorld
 from .slide import SlideParams, SlideWorld
 
@@ -287,13 +290,47 @@ class _KitchenMaker:
 
 # ----------------------------------------------------------------------------- the grasp table
 
-def grasp_object(obj: Any) -> GraspObject:
-    """A rigid object to grasp: a ``GraspObject`` goes in as it is."""
-    if isinstance(obj, GraspObject):
-        return obj
-    raise SceneError(f"{_where(obj)}: the grasp table takes a GraspObject (knowexec.world.objects: a mesh, "
-                     "collision pieces and a mass); an object spec's mesh is not built into one here",
-                     obj=getattr(obj, "object", None), field="mesh")
+@dataclass(frozen=True)
+class PlacedObject:
+    """A rigid object on the grasp table: what it is and where it stands (world frame)."""
+
+    obj: GraspObject
+    pose: np.ndarray | None = None      # its frame (bottom-face centre); None: at the origin
+
+
+def placed_object(obj: Any) -> PlacedObject:
+    """A rigid object spec as the grasp table's object: ``mesh:`` is one of the shipped objects
+    (``knowexec.world.objects.OBJECTS``) or a mesh file (STL, OBJ, PLY; relative to the spec's
+    folder), ``mass:`` its empty mass (a file's default: its volume at 300 kg/m^3),
+    ``load:`` what was poured in (kg), ``scale:`` for a file not in metres (0.001 for mm)."""
+    if isinstance(obj, (GraspObject, PlacedObject)):
+        return obj if isinstance(obj, PlacedObject) else PlacedObject(obj)
+    mesh = getattr(obj, "mesh", None)
+    if not mesh:
+        raise SceneError(f"{_where(obj)}: a rigid object on the grasp table needs mesh: (one of "
+                         f"{', '.join(OBJECTS)}, or a mesh file)", obj=obj.object, field="mesh")
+    load = float(getattr(obj, "load", 0.0) or 0.0)
+    scale = (getattr(obj, "extra", None) or {}).get("scale", 1.0)
+    try:
+        if mesh in OBJECTS or not (Path(mesh).suffix or "/" in mesh):      # a name, not a file
+            built = shipped_object(mesh, fill_mass=load)
+            if obj.mass is not None or scale != 1.0:
+                raise SceneError(f"{_where(obj)}: mesh {mesh!r} is a shipped object with its own mass and size; "
+                                 "leave out mass: and scale: (or give a mesh file)", obj=obj.object, field="mass")
+        else:
+            path = Path(mesh).expanduser()
+            if not path.is_absolute() and getattr(obj, "source", None) is not None:
+                path = Path(obj.source).parent / path
+            if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not scale > 0:
+                raise SceneError(f"{_where(obj)}: scale must be a positive number, got {scale!r}",
+                                 obj=obj.object, field="scale")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", MeshWarning)      # an open mesh is allowed; mass: then required
+                built = replace(load_mesh_object(path, mass=obj.mass, scale=float(scale), name=obj.object),
+                                fill_mass=load)
+    except (MeshError, UnknownObjectError) as exc:
+        raise SceneError(f"{_where(obj)}: mesh: {exc}", obj=obj.object, field="mesh") from None
+    return PlacedObject(built, np.asarray(obj.pose, dtype=float))
 
 
 def _grasp_check(params: Mapping[str, Any]) -> None:
@@ -301,7 +338,7 @@ def _grasp_check(params: Mapping[str, Any]) -> None:
         raise SceneError(f"the grasp table holds exactly one object, got {len(params)}: {sorted(params)}",
                          field="name")
     (key, p), = params.items()
-    if not isinstance(p, GraspObject):
+    if not isinstance(p, (GraspObject, PlacedObject)):
         raise SceneError(f"object {key!r}: expected a GraspObject, got {type(p).__name__}")
 
 
@@ -311,7 +348,10 @@ class _GraspTableMaker:
     options = frozenset(f.name for f in fields(GraspTableParams)) - {"obj"}
 
     def __call__(self, params: Mapping[str, Any], **options: Any) -> Any:
-        return GraspTableWorld(GraspTableParams(obj=_one(params), **options))
+        placed = placed_object(_one(params))
+        if placed.pose is not None:
+            options.setdefault("object_pose", placed.pose)
+        return GraspTableWorld(GraspTableParams(obj=placed.obj, **options))
 
 
 SCENES: Mapping[str, Scene] = {s.name: s for s in (
@@ -326,7 +366,7 @@ SCENES: Mapping[str, Scene] = {s.name: s for s in (
     Scene("pancake_kitchen", "the LWR with a spatula beside an oven frame, for the RoboHow PR2 pancake specs",
           ("rigid",), {"lwr": _KitchenMaker()}, rigid_pose, lambda: {"oven": OVEN_POSE.copy()}),
     Scene("grasp_table", "a table with one rigid object to grasp (Chapter 3), the free-floating Allegro hand above",
-          ("rigid",), {"allegro": _GraspTableMaker()}, grasp_object, lambda: {"object": bottle_cylinder()},
+          ("rigid",), {"allegro": _GraspTableMaker()}, placed_object, lambda: {"object": bottle_cylinder()},
           _grasp_check),
 )}
 
