@@ -84,6 +84,33 @@ def score(name: str, Y: list[np.ndarray], S: list[np.ndarray], tol: int, seconds
             "F1": f, **recall, "states": int(np.unique(s).size), "time s": seconds}
 
 
+def _supervised(P: list[np.ndarray], Yd: list[np.ndarray]):
+    """A 3-state Gaussian HMM whose emissions and transitions are the labelled phases'."""
+    from hmmlearn.hmm import GaussianHMM
+
+    x, y = np.concatenate(P), np.concatenate(Yd)
+    m = GaussianHMM(3, covariance_type="full", init_params="", params="")
+    m.startprob_ = np.array([1.0, 0.0, 0.0])
+    counts = np.full((3, 3), 1e-6)
+    for labels in Yd:
+        np.add.at(counts, (labels[:-1], labels[1:]), 1.0)
+    m.transmat_ = counts / counts.sum(axis=1, keepdims=True)
+    m.means_ = np.array([x[y == k].mean(axis=0) for k in range(3)])
+    m.covars_ = np.array([np.cov(x[y == k].T) + 1e-6 * np.eye(x.shape[1]) for k in range(3)])
+    return m
+
+
+def _labelled_hmm(P, Y, down: int, lengths: list[int]):
+    """The Gaussian-emission HMM's ceiling: the labelled phases' HMM, each demonstration decoded
+    (Viterbi) by the model of the others (leave one out); and the model of all of them."""
+    Yd = [y[::down][:p.shape[0]] for y, p in zip(Y, P)]
+    states = []
+    for k in range(len(P)):
+        rest = [i for i in range(len(P)) if i != k] or [k]
+        states.append(_supervised([P[i] for i in rest], [Yd[i] for i in rest]).predict(P[k]))
+    return _supervised(P, Yd), upsample(states, down, lengths)
+
+
 def parse_overrides(items: list[str]) -> dict:
     """``FIELD=VALUE`` pairs as BPHMMConfig fields, typed like the field's default."""
     out = {}
@@ -157,6 +184,11 @@ def main(argv=None) -> int:
     S = upsample([gmm.predict(p) for p in P], cfg.downsample, lengths)
     rows.append(score("GaussianMixture K=3", Y, S, tol, time.perf_counter() - t0))
 
+    sup, S = _labelled_hmm(P, Y, cfg.downsample, lengths)
+    rows.append(score("HMM of the labels (LOO)", Y, S, tol, 0.0))
+    ll = {"the labelled phases": sup.score(np.concatenate(P), [p.shape[0] for p in P]),
+          "GaussianHMM K=3 (EM)": hmm.score(np.concatenate(P), [p.shape[0] for p in P])}
+
     cols = ["method", "accuracy", "hamming", "purity", "nmi", "P", "R", "F1", *PHASES, "states", "time s"]
     widths = [max(len(c), 22 if c == "method" else 7) for c in cols]
     print()
@@ -167,6 +199,8 @@ def main(argv=None) -> int:
     print(f"\nboundary F1 within {args.tolerance:g} s ({tol} samples); phase columns: the phase's recall"
           " under the one-to-one matching (0 = no state matched to it); purity: the accuracy when every"
           " state is read as its most frequent phase (many-to-one: over-segmentation is not an error)")
+    print("3-state Gaussian HMM log-likelihood of the data (higher is what an unsupervised fit prefers): "
+          + ", ".join(f"{k} {v:.1f}" for k, v in ll.items()))
     print(f"BP-HMM: chain {fit.chain} kept (best log p {fit.log_prob:.1f} of {', '.join(f'{v:.1f}' for v in fit.chain_log_probs)}),"
           f" alpha {fit.alpha:.2f}, kappa {fit.kappa:.1f}, gamma {fit.gamma:.2f}")
     y, st = np.concatenate(Y), np.concatenate(fit.states)
