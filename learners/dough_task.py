@@ -232,7 +232,6 @@ def learn_dough_task(demos: Sequence[SegmentedDemo], transitions: Sequence[np.nd
                                "model_files": tuple(out_dir / m.name for m in s.model_files)})
              for s in segments]
     files = [out_dir / f"{task_name}.yaml"] + [f for s in final for f in (s.spec_file, *s.model_files)]
-    say(f"wrote {len(files)} files to {out_dir}")
     return LearnedTask(task_name=task_name, sequence=model, direction=direction, segments=tuple(final),
                        phases=phases, force_models=force_rows, stop_area=stop, limits=limits, cycles=cycles,
                        out_dir=out_dir, task_file=out_dir / f"{task_name}.yaml", files=tuple(files),
