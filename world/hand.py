@@ -68,6 +68,10 @@ from knowexec.world.interface import (
     ee_trace_values,
 )
 from knowexec.world.objects import GraspObject
+from knowexec.world.point_cloud import PointCloud, camera_cloud, camera_looking_at, cloud_for_planning, thin_cloud
+
+#: What the grasp table's perceive() can see of its object.
+CLOUDS = ("surface", "camera")
 
 _GRAVITY = (0.0, 0.0, -9.81)
 _HAND_FRICTION = 1.0
@@ -491,6 +495,9 @@ class GraspTableParams:
     table_friction: float = 0.6
     dt: float = 0.001
     seed: int = 0
+    object_name: str = "object"          # the object's name in the observation (its spec's)
+    cloud: str = "surface"               # what perceive() sees of it: "surface" (the whole, even) or "camera" (one view)
+    cloud_spacing: float = 0.004         # m between the cloud's points
 
 
 def default_palm_pose(height: float = 0.25) -> np.ndarray:
@@ -559,6 +566,9 @@ class GraspTableWorld:
         self._tau = np.zeros(len(self.model.joint_names))
         self._tip_contact = np.zeros(len(FINGERS), dtype=bool)
         self._tip_force = np.zeros((len(FINGERS), 3))
+        if params.cloud not in CLOUDS:
+            raise HandWorldError(f"GraspTableParams.cloud must be one of {', '.join(CLOUDS)}, got {params.cloud!r}")
+        self._cloud: PointCloud | None = None
 
     def _add_table(self, dart: Any) -> None:
         p = self.params
@@ -646,11 +656,25 @@ class GraspTableWorld:
                       for i, f in enumerate(FINGERS)}
         return Observation(t=self.t, position=palm[:3, 3].copy(), velocity=twist[:3].copy(),
                            force=-self._tip_force.sum(axis=0), orientation=palm[:3, :3].copy(),
-                           objects={"object": ObjectState(pose=self.object.pose())},
-                           hand=HandState(q=hand.q, dq=hand.dq, fingertips=fingertips))
+                           objects={self.params.object_name: ObjectState(
+                               pose=self.object.pose(), mesh=self.params.obj.mesh,
+                               points=None if self._cloud is None else self._cloud.points,
+                               normals=None if self._cloud is None else self._cloud.normals)},
+                           hand=HandState(q=hand.q, dq=hand.dq, fingertips=fingertips, q_target=hand.q_target(),
+                                          palm_pose=palm, model=self.model))
 
     def perceive(self) -> None:
-        """Nothing slow to perceive (no camera in this scene)."""
+        """See the object's point cloud with normals (object frame; once, it does not change
+        shape): its whole surface, or one side as a depth camera 0.5 m away sees it."""
+        if self._cloud is not None:
+            return
+        p = self.params
+        if p.cloud == "surface":
+            self._cloud = cloud_for_planning(p.obj, seed=p.seed, spacing=p.cloud_spacing)
+        else:
+            height = float(p.obj.mesh.bounds[1, 2])
+            camera = camera_looking_at((0.0, 0.0, 0.5 * height), 0.5, 0.3, 0.35)
+            self._cloud = thin_cloud(camera_cloud(p.obj, camera, seed=p.seed), p.cloud_spacing)
 
     def _truth_values(self) -> list[float]:
         palm = self.hand.palm_pose()

@@ -30,6 +30,9 @@ class ObjectState:
     area: float | None = None        # dough: top-view area (m^2)
     axis_reach: np.ndarray | None = None  # dough: (2, 2) rows (t_minus, t_plus), the contour's signed
                                           # distances from the centroid along the 1st, 2nd principal axis (m)
+    points: np.ndarray | None = None      # a perceived point cloud of the object (n, 3), its own frame (m)
+    normals: np.ndarray | None = None     # its unit outward normals (n, 3)
+    mesh: object | None = None            # its surface (a trimesh.Trimesh, own frame), where the world knows it
 
 
 @dataclass(slots=True)
@@ -74,6 +77,9 @@ class HandState:
     q: np.ndarray                    # (n,) rad
     dq: np.ndarray                   # (n,) rad/s
     fingertips: dict[str, FingertipState] = field(default_factory=dict)
+    q_target: np.ndarray | None = None   # (n,) the joints' position set point now (a closed grasp's squeeze)
+    palm_pose: np.ndarray | None = None  # (4, 4) the palm (the hand's base frame) in the world
+    model: object | None = None          # the hand's kinematic model (e.g. world.allegro.HandModel)
 
 
 @dataclass(slots=True)

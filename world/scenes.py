@@ -348,9 +348,11 @@ class _GraspTableMaker:
     options = frozenset(f.name for f in fields(GraspTableParams)) - {"obj"}
 
     def __call__(self, params: Mapping[str, Any], **options: Any) -> Any:
-        placed = placed_object(_one(params))
+        (name, obj), = params.items()
+        placed = placed_object(obj)
         if placed.pose is not None:
             options.setdefault("object_pose", placed.pose)
+        options.setdefault("object_name", name)
         return GraspTableWorld(GraspTableParams(obj=placed.obj, **options))
 
 

@@ -51,3 +51,21 @@ def test_a_mesh_in_millimetres_reads_with_its_scale(tmp_path):
     trimesh.creation.box((60.0, 60.0, 150.0)).export(tmp_path / "big.stl")
     world = SCENE.world({"thing": _spec("big.stl", source=tmp_path / "o.yaml", mass=0.2, extra={"scale": 0.001})})
     assert np.ptp(world.params.obj.mesh.vertices[:, 2]) == pytest.approx(0.15)
+
+
+@pytest.mark.parametrize("cloud", ["surface", "camera"])
+def test_the_object_is_seen_under_its_name_as_a_cloud_once_perceived(cloud):
+    world = SCENE.world({"spray": _spec("spray", object="spray")}, cloud=cloud)
+    before = world.observe().objects["spray"]
+    assert before.points is None and before.mesh is world.params.obj.mesh
+    world.perceive()
+    seen = world.observe().objects["spray"]
+    assert seen.points.shape == seen.normals.shape and seen.points.shape[0] > 500
+    assert np.allclose(np.linalg.norm(seen.normals, axis=1), 1.0)
+    # points on (near) the surface, in the object's frame
+    near = world.params.obj.mesh.bounds
+    assert np.all(seen.points >= near[0] - 0.01) and np.all(seen.points <= near[1] + 0.01)
+    if cloud == "camera":               # one side only: the camera is at azimuth 0.3 rad, +x side
+        assert np.mean(seen.points[:, 0] * np.cos(0.3) + seen.points[:, 1] * np.sin(0.3) > -0.005) > 0.95
+    hand = world.observe().hand
+    assert hand.model is world.model and np.allclose(hand.q_target, world.hand.q_target())
