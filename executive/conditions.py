@@ -435,6 +435,62 @@ def _stable_below(args: Args) -> Check:
     return _HeldFor(unstable, duration, f"grasp log-likelihood < {value:g} for {duration:g} s")
 
 
+class _FingertipsTouching(Check):
+    """At least ``count`` fingertips in contact, each pressing at least ``force`` N."""
+
+    def __init__(self, count: float, force: float, where: str):
+        self.count, self.force, self.where = count, force, where
+        self.text = f"{count:g} fingertips touching with >= {force:g} N"
+
+    def _touching(self, obs) -> int:
+        if obs.hand is None:
+            raise ConditionError(f"{self.where}: fingertips_touching watches a hand's fingertips, but this "
+                                 "world has no hand")
+        return sum(1 for tip in obs.hand.fingertips.values()
+                   if tip.contact and float(np.linalg.norm(tip.force)) >= self.force)
+
+    def __call__(self, obs, signals, command=None):
+        return self._touching(obs) >= self.count
+
+    def explain(self, obs, signals, command=None):
+        return f"{self.text}: {self._touching(obs)} touching now"
+
+
+def _fingertips_touching(args: Args) -> Check:
+    _needs_sense(args, "contact", "the fingertips' contacts")
+    return _FingertipsTouching(float(args["count"]), float(args["force"]), args.ctx.where)
+
+
+class _ObjectRaised(Check):
+    """The object's frame at least ``height`` above where it was when the segment started."""
+
+    def __init__(self, obj: str, height: float, where: str):
+        self.obj, self.height, self.where = obj, height, where
+        self.z0: float | None = None            # the object's height at the segment's first tick
+        self.text = f"{obj} raised by {height:g} m"
+
+    def _rise(self, obs) -> float:
+        state = obs.objects.get(self.obj) if obs.objects else None
+        if state is None:
+            raise ConditionError(f"{self.where}: object_raised watches {self.obj!r}, which this world does not report")
+        z = float(state.pose[2, 3])
+        if self.z0 is None:
+            self.z0 = z
+        return z - self.z0
+
+    def __call__(self, obs, signals, command=None):
+        return self._rise(obs) >= self.height
+
+    def explain(self, obs, signals, command=None):
+        return f"{self.text}: raised {_closeness(self._rise(obs), self.height, 'mm', 1e3)}"
+
+
+def _object_raised(args: Args) -> Check:
+    if args.frame_pose("object") is None:
+        raise args.error("object must name an object of the task, not the world frame", "object")
+    return _ObjectRaised(args["object"], float(args["height"]), args.ctx.where)
+
+
 _AXIS = choice("x", "y", "z", text="an axis: x, y or z")
 _FORCE_ARGS = (
     Arg("axis", choice("x", "y", "z", "norm", text="an axis: x, y, z or norm"), required=True),
@@ -469,6 +525,15 @@ BUILTIN: Mapping[str, ConditionKind] = MappingProxyType({k.name: k for k in (
     ConditionKind("area_at_least", (Arg("object", name("an object name"), required=True),
                                     Arg("value", number("a positive area (m^2)", above=0), required=True)),
                   "The perceived area of object (a dough) at least value (m^2).", _area_at_least),
+    ConditionKind("fingertips_touching", (Arg("count", number("a number of fingertips >= 1", minimum=1),
+                                              required=True),
+                                          Arg("force", number("a force >= 0 (N)", minimum=0), default=0.3)),
+                  "At least count of the hand's fingertips in contact, each pressing at least force (N) "
+                  "(a closed grasp).", _fingertips_touching),
+    ConditionKind("object_raised", (Arg("object", name("an object name"), required=True),
+                                    Arg("height", number("a positive height (m)", above=0), required=True)),
+                  "The object's frame at least height (m) above where it was when the segment started "
+                  "(a lift that took the object with it).", _object_raised),
     ConditionKind("stable_below", (Arg("log_likelihood", number("a log-likelihood (a number)"), required=True),
                                    Arg("for", _DURATION, default=0.0)),
                   "The primitive's grasp-stability log-likelihood below log_likelihood, held for 'for' "

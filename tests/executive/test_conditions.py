@@ -179,3 +179,39 @@ def test_holding_names_the_branches_that_hold():
         Condition("elapsed", {"seconds": 100.0}), Condition("force_above", {"axis": "z", "value": 5.0}))), ctx())
     o = obs(f=(0.0, 0.0, 6.0))
     assert either(o, {}) and either.holding(o, {}) == ["force z > 5 N"]
+
+
+def _hand_obs(touching: list[float], object_z: float = 0.0):
+    from knowexec.world.interface import FingertipState, HandState
+    tips = {f"f{i}": FingertipState(pose=np.eye(4), contact=force > 0, force=np.array([0.0, 0.0, force]))
+            for i, force in enumerate(touching)}
+    pose = np.eye(4)
+    pose[2, 3] = object_z
+    o = obs()
+    o.objects["spray"] = ObjectState(pose=pose)
+    o.hand = HandState(q=np.zeros(12), dq=np.zeros(12), fingertips=tips)
+    return o
+
+
+def test_fingertips_touching_counts_the_tips_that_press_enough():
+    check = compile_condition(Condition("fingertips_touching", {"count": 3, "force": 0.5}), ctx())
+    assert not check(_hand_obs([1.0, 0.7, 0.0]), {})              # two touch
+    assert not check(_hand_obs([1.0, 0.7, 0.2]), {})              # the third too lightly
+    assert check(_hand_obs([1.0, 0.7, 0.6]), {})
+    assert "2 touching" in check.explain(_hand_obs([1.0, 0.7, 0.0]), {})
+    with pytest.raises(ConditionError, match="no hand"):
+        check(obs(), {})
+    with pytest.raises(ConditionError, match="contact"):
+        compile_condition(Condition("fingertips_touching", {"count": 3}), ctx(senses=frozenset({"position"})))
+
+
+def test_object_raised_from_where_it_was_at_the_first_tick():
+    check = compile_condition(Condition("object_raised", {"object": "drawer", "height": 0.04}), ctx())
+    state = obs()
+    assert not check(state, {})                                   # its height now is the reference
+    state.objects["drawer"] = ObjectState(pose=DRAWER_POSE + np.array([[0, 0, 0, 0]] * 2 + [[0, 0, 0, 0.039]] + [[0] * 4]))
+    assert not check(state, {})
+    state.objects["drawer"] = ObjectState(pose=DRAWER_POSE + np.array([[0, 0, 0, 0]] * 2 + [[0, 0, 0, 0.041]] + [[0] * 4]))
+    assert check(state, {})
+    with pytest.raises(ConditionError, match="not an object of this task"):
+        compile_condition(Condition("object_raised", {"object": "cup", "height": 0.04}), ctx())
