@@ -67,8 +67,8 @@ def check_task(task: TaskSpec, lookup_object: Callable[[str], ObjectSpec | None]
         return errors
     try:
         world = build_world(task, objects, vocabulary)
-    except WorldSetupError as exc:
-        return [_from_setup(task, exc, None, objects)]
+    except WorldSetupError as exc:             # no world to bind in: what the segments alone show too
+        return [_from_setup(task, exc, None, objects), *(e for s in task.segments for e in check_segment(s, vocabulary))]
     world.perceive()
     obs = world.observe()
     for field, problem in (("sequence_direction", direction_problem(task, obs)), ("phase", phase_problem(task, obs))):

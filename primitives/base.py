@@ -32,6 +32,7 @@ from knowexec.world.interface import Command, Observation, Panel
 
 #: The command interfaces a primitive may produce and a robot may take.
 CARTESIAN_FORCE, CARTESIAN_VELOCITY, JOINT_TORQUES = "cartesian_force", "cartesian_velocity", "joint_torques"
+HAND_JOINTS = "hand_joints"        # a hand's palm pose and joint set points (Command.hand_pose, hand_q)
 
 
 @dataclass(frozen=True)

@@ -6,11 +6,14 @@ from typing import Any
 from knowexec.primitives.adaptive_force import CloseDrawer, OpenDrawer
 from knowexec.primitives.base import Primitive
 from knowexec.primitives.ds_motion import CDSMotion
+from knowexec.primitives.grasp import HandMove, HFTSGrasp
 
 PRIMITIVES: dict[str, type] = {
     OpenDrawer.name: OpenDrawer,
     CloseDrawer.name: CloseDrawer,
     CDSMotion.name: CDSMotion,
+    HFTSGrasp.name: HFTSGrasp,
+    HandMove.name: HandMove,
 }
 
 
