@@ -183,6 +183,25 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--overwrite", action="store_true", help="replace --out if it is a demonstration folder")
     c = ds.add_parser("plot", parents=[common], help="plot a demonstration folder (Figures 2.3 and 2.1)")
     c.add_argument("folder", type=Path, metavar="FOLDER")
+    g = sub.add_parser("grasp", parents=[common], help="plan fingertip grasps for the three-finger hand (Chapter 3)")
+    gs = g.add_subparsers(dest="grasp_command", metavar="GRASP_COMMAND", required=True)
+    c = gs.add_parser("plan", parents=[common], help="plan a grasp on an object in the HFTS (Appendix E, Alg. 1)",
+                      description="OBJECT_OR_MESH: a rigid object of the knowledge base, a shipped object (bottle1, "
+                                  "bottle2, jug, rivella, milk, spray, cola_can, food_box, box, cup) or a mesh file "
+                                  "(STL, OBJ, PLY). Prints the contacts, the hand configuration, Q, the residual and "
+                                  "the time, and draws the grasp (cf. Figure 13). The hand's reachability table is "
+                                  "built on first use (about 2 minutes for 10^6 configurations) and cached.")
+    c.add_argument("ref", metavar="OBJECT_OR_MESH")
+    c.add_argument("--partial", action="store_true", help="plan on one depth-camera view instead of the whole surface")
+    c.add_argument("--seed", type=_seed, default=0, help="the cloud's and Alg. 1's seed (run k: SEED+k)")
+    c.add_argument("--runs", type=int, default=10, help="runs of Alg. 1 until a stable, collision-free grasp (default 10)")
+    c.add_argument("--iterations", type=int, default=100, help="Alg. 1's maxIter (default 100)")
+    c.add_argument("--table-size", type=int, default=1_000_000, help="hand configurations in the reachability table")
+    c.add_argument("--mass", type=float, default=None, help="a mesh file's empty mass (kg)")
+    c.add_argument("--scale", type=float, default=1.0, help="a mesh file's units in metres (0.001 for mm)")
+    c.add_argument("--execute", action="store_true", help="try the grasp in DART: collision free, holds when lifted")
+    c.add_argument("--picture", type=Path, default=None, help="where the picture goes (default grasp_NAME.png)")
+    c.add_argument("--no-picture", action="store_true", help="no picture")
     return p
 
 
@@ -267,6 +286,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _DEMO_COMMANDS[args.demo_command](args)
     if args.command == "learn":
         return _learn(args)
+    if args.command == "grasp":
+        return _grasp_plan(args)
     writes = args.kb_command in _KB_WRITES or getattr(args, "update", False)
     kb = _open_kb(args, lock_wait=LOCK_WAIT_WRITE if writes else LOCK_WAIT_READ)
     try:
@@ -561,6 +582,33 @@ def _learn(args: argparse.Namespace) -> int:
     stages = ", ".join(f"{k} {v:.1f} s" for k, v in outcome.timings.items())
     print(f"learned {name} into {request.out} ({stages}); run it: knowexec {_kb_flag(args)}run {name}")
     return EXIT_OK
+
+
+def _grasp_plan(args: argparse.Namespace) -> int:
+    from knowexec.executive.grasping import GraspRequest, plan_for
+
+    for flag, value in (("runs", args.runs), ("iterations", args.iterations), ("table-size", args.table_size)):
+        if value < 1:
+            print(f"knowexec: error: --{flag} must be at least 1, got {value}", file=sys.stderr)
+            return EXIT_USAGE
+    with _open_kb(args) as kb:
+        def lookup(name: str):
+            try:
+                return kb.object(name)
+            except KnowledgeError:
+                return None
+        request = GraspRequest(args.ref, partial=args.partial, seed=args.seed, max_runs=args.runs,
+                               max_iter=args.iterations, table_size=args.table_size, mass=args.mass,
+                               scale=args.scale, execute=args.execute)
+        name = Path(args.ref).stem if Path(args.ref).suffix else args.ref
+        picture = None if args.no_picture else (args.picture or Path(f"grasp_{name}.png"))
+        from dataclasses import replace
+        report = plan_for(replace(request, picture=picture), lookup)
+    for line in report.lines():
+        print(line)
+    if report.picture is not None:
+        print(f"wrote {report.picture}")
+    return EXIT_OK if report.found.usable else EXIT_TASK_FAILED
 
 
 def _demo_record(args: argparse.Namespace) -> int:

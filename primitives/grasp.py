@@ -95,6 +95,45 @@ def _translated(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class UsableGrasp:
+    """The grasp ``plan_usable_grasp`` settled on, and what it took."""
+
+    plan: Any                   # primitives.hfts.GraspPlan (object frame)
+    usable: bool                # force closure, collision free, reached, clear of the support
+    runs: int                   # runs of Alg. 1
+    seconds: float              # wall time, the table's loading and the HFTS included
+    hfts: Any                   # the hierarchy it was planned in
+    table: Any                  # the reachability table
+
+
+def plan_usable_grasp(points: np.ndarray, normals: np.ndarray, model: Any, params: HFTSGraspParameters,
+                      *, mesh: Any = None, progress: bool = True) -> UsableGrasp:
+    """Alg. 1 on the cloud's HFTS (object frame), run with seeds ``seed``, ``seed + 1``, ... until
+    a grasp is usable (module doc), at most ``max_runs`` times; else the best one found (usable
+    first, then by Q). ``mesh``: the object's surface for the collision check (else the cloud).
+    The same path as ``knowexec grasp plan``."""
+    from knowexec.primitives.hfts import build_hfts, plan_grasp, reachability_table
+    from knowexec.primitives.hfts.planner import ObjectCollider
+
+    p = params
+    t0 = time.perf_counter()
+    table = reachability_table(model, size=p.table_size, progress=progress)
+    hfts = build_hfts(points, normals, radius=model.fingertip_radius)
+    collider = ObjectCollider(mesh=mesh) if mesh is not None else ObjectCollider(points=points)
+    best, best_key, run = None, None, 0
+    for run in range(p.max_runs):
+        plan = plan_grasp(points, normals, hand_model=model, table=table, seed=p.seed + run,
+                          max_iter=p.max_iter, hfts=hfts, collider=collider, mu=p.mu)
+        usable = plan.success and above_support(model, plan.q, plan.palm_pose, p.support_clearance)
+        key = (usable, plan.quality)
+        if best is None or key > best_key:
+            best, best_key = plan, key
+        if usable:
+            break
+    return UsableGrasp(best, bool(best_key[0]), run + 1, time.perf_counter() - t0, hfts, table)
+
+
 class HFTSGrasp:
     """Plan a fingertip grasp in the HFTS, reach it, close the fingers (module doc)."""
 
@@ -116,8 +155,6 @@ class HFTSGrasp:
 
     # -- life cycle -------------------------------------------------------------------
     def initialise(self, obs: Observation) -> None:
-        from knowexec.primitives.hfts import build_hfts, plan_grasp, reachability_table
-        from knowexec.primitives.hfts.planner import ObjectCollider
         from knowexec.world.allegro import squeeze_configuration
 
         state = obs.objects.get(self.object_name) if obs.objects else None
@@ -127,21 +164,9 @@ class HFTSGrasp:
         if state is None or state.points is None:
             raise ValueError(f"{self.name}: the world perceives no point cloud of {self.object_name!r}")
         p, model = self.params, hand.model
-        t0 = time.perf_counter()
-        table = reachability_table(model, size=p.table_size)
-        hfts = build_hfts(state.points, state.normals, radius=model.fingertip_radius)
-        collider = ObjectCollider(mesh=state.mesh) if state.mesh is not None else ObjectCollider(points=state.points)
-        best, best_key = None, None
-        for run in range(p.max_runs):
-            plan = plan_grasp(state.points, state.normals, hand_model=model, table=table, seed=p.seed + run,
-                              max_iter=p.max_iter, hfts=hfts, collider=collider, mu=p.mu)
-            usable = plan.success and above_support(model, plan.q, plan.palm_pose, p.support_clearance)
-            key = (usable, plan.quality)
-            if best is None or key > best_key:
-                best, best_key = plan, key
-            if usable:
-                break
-        self.plan, self.runs, self.plan_time = best, run + 1, time.perf_counter() - t0
+        found = plan_usable_grasp(state.points, state.normals, model, p, mesh=state.mesh)
+        best = found.plan
+        self.plan, self.runs, self.plan_time = best, found.runs, found.seconds
         obj_pose = np.asarray(state.pose, dtype=float)
         self._grasp_palm = obj_pose @ best.palm_pose
         centroid = obj_pose[:3, :3] @ best.contacts.mean(axis=0) + obj_pose[:3, 3]
