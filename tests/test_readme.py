@@ -42,7 +42,7 @@ def test_the_docs_have_commands():
 def test_every_command_of_the_readme_and_the_docs_runs(tmp_path):
     for name in ("knowledge", "docs", "tests"):
         (tmp_path / name).symlink_to(REPO / name)
-    env = {**os.environ, "KNOWEXEC_KB": str(tmp_path / "kb")}
+    env = {**os.environ, "KNOWEXEC_KB": str(tmp_path / "kb"), "KNOWEXEC_CACHE": str(tmp_path / "cache")}
     env.pop("KNOWEXEC_PLUGINS", None)
     ran = []
     for doc in DOCUMENTS:

@@ -286,7 +286,9 @@ def test_an_old_stores_shipped_graphs_are_renamed_quietly(kb, shipped, tmp_path)
     sync = kb.ensure_shipped()
     assert not sync.first and sync.message() is None
     assert not [g for g in graphs(kb) if g.startswith("file:")]
-    assert _drawer_opening_timeout(kb) == 10.0 and len(kb.tasks()) == 8
+    shipped_tasks = sum(line.startswith("task:") for f in shipped.rglob("*.yaml")
+                        for line in f.read_text(encoding="utf-8").splitlines())
+    assert _drawer_opening_timeout(kb) == 10.0 and len(kb.tasks()) == shipped_tasks == 9
 
 
 # ----------------------------------------------------------------------------- checked updates
