@@ -22,7 +22,8 @@ import time
 
 import numpy as np
 
-from knowexec.primitives.hfts.planner import ObjectCollider, build_hfts, plan_grasp
+from knowexec.primitives.hfts.planner import (FINAL_CANDIDATES, MAX_REFINEMENTS, ObjectCollider, build_hfts,
+                                              plan_grasp)
 from knowexec.primitives.hfts.quality import epsilon_qhull, fast_epsilon
 from knowexec.primitives.hfts.reachability import reachability_table
 from knowexec.world.allegro import allegro_model
@@ -95,6 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache-dir", default=None)
     ap.add_argument("--q-grasps", type=int, default=2000, help="random grasps for the Q timing")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--final-candidates", type=int, default=FINAL_CANDIDATES,
+                    help="bottom-level tuples given a hand per run (1: Alg. 1's result alone)")
+    ap.add_argument("--max-refinements", type=int, default=MAX_REFINEMENTS,
+                    help="hand refinements per run over all final candidates (-1: hand candidates x tuples)")
     args = ap.parse_args(argv)
 
     hand = allegro_model()
@@ -119,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.runs):
             for k in range(1, MAX_ATTEMPTS + 1):
                 plan = plan_grasp(pts, nrm, hand_model=hand, table=table, seed=seed, max_iter=args.max_iter,
-                                  stop=lambda s: False, hfts=h, collider=collider)
+                                  stop=lambda s: False, hfts=h, collider=collider,
+                                  final_candidates=args.final_candidates,
+                                  max_refinements=None if args.max_refinements < 0 else args.max_refinements)
                 seed += 1
                 times.append(plan.time_s)
                 stable = plan.force_closure and (not args.partial or _stable_on_mesh(plan, obj.mesh))

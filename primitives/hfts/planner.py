@@ -24,6 +24,20 @@ check of the hand's link boxes against the object (python-fcl against the mesh's
 without a mesh, the cloud's points inside any box) closes the run. A run *succeeds* when
 its grasp is force closure (Q > 0 at the final contacts), collision free and reached
 (every fingertip centre within ``REACH_TOL`` of its target after the refinement).
+
+Beyond the seed (``final_candidates > 1``, the default; 1 gives Alg. 1's result alone): the
+deepest levels of our hierarchies have few neighbours per node (median group size 1 at the
+last two levels of the jug), so Alg. 1 barely moves there and its final tuple is close to a
+random descendant; its hand then collides or misses the contacts in about half the runs.
+A run therefore gives a hand to Alg. 1's result first and, if that hand is not collision
+free, reached and force closure, to up to ``final_candidates - 1`` other bottom-level
+tuples, best eq. 16 score first: the visited tuples (any level) with Q > 0 and one random
+bottom descendant of each, force-closure ones only. Every tuple costs one refinement
+(Alg. 1's own result: up to ``hand_candidates``), at most ``max_refinements`` in all. This
+is eq. 16's search with a colliding or unreachable final grasp treated as infeasible,
+evaluated lazily in score order. The refinement's pad weight is 0.1 (was 0.3: with 0.3 the
+fingertip centres of 9 of 16 final grasps on the spray bottle stayed > 4 mm off their
+targets, with 0.1 none of them; collisions unchanged or fewer).
 """
 from __future__ import annotations
 
@@ -50,10 +64,16 @@ ALPHA = 4.0
 ZETA = 0.002
 #: Table entries tried (refined, collision-checked) for the final contacts, nearest first.
 HAND_CANDIDATES = 4
+#: Bottom-level tuples given a hand per run (Alg. 1's result, then the best other visited
+#: force-closure tuples; 1: Alg. 1's result alone) and the refinements all of them may use.
+FINAL_CANDIDATES = 8
+MAX_REFINEMENTS = 10
+#: final_candidates > 1: visited tuples (per final candidate) whose bottom descendants compete.
+SOURCE_FACTOR = 4
 #: Refinement: the pad point's distance along the contact direction (m) and its weight
 #: against the fingertip centre's.
 PAD_LENGTH = 0.02
-PAD_WEIGHT = 0.3
+PAD_WEIGHT = 0.1
 #: A fingertip centre farther than this from its target after refinement: the grasp is not reached.
 REACH_TOL = 0.004
 
@@ -251,18 +271,24 @@ def plan_grasp(cloud_points: np.ndarray, cloud_normals: np.ndarray, *, hand_mode
                stop: Callable[[SearchState], bool] | None = None, hfts: HFTS | None = None,
                collider: ObjectCollider | None = None, object_mesh: trimesh.Trimesh | None = None,
                mu: float = DEFAULT_MU, n_edges: int = DEFAULT_EDGES, alpha: float = ALPHA,
-               zeta: float = ZETA, hand_candidates: int = HAND_CANDIDATES) -> GraspPlan:
+               zeta: float = ZETA, hand_candidates: int = HAND_CANDIDATES,
+               final_candidates: int = FINAL_CANDIDATES, max_refinements: int | None = MAX_REFINEMENTS) -> GraspPlan:
     """Alg. 1 on the cloud's HFTS (``hfts`` if given: build it once, plan many times).
 
     The collision check uses ``collider`` if given, else ``object_mesh``, else the cloud.
     ``stop(state)`` ends the search on the current level early (None: never, as in Fig. 14).
     The hand for the final contacts: up to ``hand_candidates`` table entries (the
     prioritised one, then the nearest) are refined and checked; the first that reaches the
-    contacts collision free is kept, else the prioritised one.
+    contacts collision free is kept, else the next of up to ``final_candidates`` bottom-level
+    tuples (module docstring) gets its prioritised entry, at most ``max_refinements``
+    refinements in all (None: ``hand_candidates`` per tuple); if none holds, Alg. 1's own
+    result with its prioritised entry is returned.
     """
     t0 = time.perf_counter()
     if int(max_iter) != max_iter or max_iter < 0:
         raise PlanningError(f"max_iter must be an integer >= 0 (got {max_iter})")
+    if int(final_candidates) != final_candidates or final_candidates < 1:
+        raise PlanningError(f"final_candidates must be an integer >= 1 (got {final_candidates})")
     if not (zeta > 0.0 and alpha >= 0.0):
         raise PlanningError(f"zeta must be > 0 and alpha >= 0 (got zeta={zeta}, alpha={alpha})")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
@@ -287,29 +313,75 @@ def plan_grasp(cloud_points: np.ndarray, cloud_normals: np.ndarray, *, hand_mode
                                                      ev.residual, ev.theta)):
                 break
     bottom = h.n_levels - 1
-    final = objective(bottom, g)
-    units = h.order[h.levels[bottom].start[g]]
-    points, normals = h.space.points[units], h.space.normals[units]
     if collider is None:
         collider = ObjectCollider(mesh=object_mesh) if object_mesh is not None else \
             ObjectCollider(points=np.asarray(cloud_points, dtype=float))
-    # the hand: the prioritised table entry (eq. 14's joint_g*) first, then the next nearest
-    # entries, each refined; the first that reaches the contacts without touching the object wins
+    # the final level's tuples to give a hand: Alg. 1's result first, then (final_candidates > 1)
+    # the best other force-closure tuples of the bottom level among the visited tuples (any
+    # level) and one random bottom descendant each (the deepest levels of the hierarchy have
+    # few neighbours, so Alg. 1 barely moves there), best score first
+    own = tuple(int(j) for j in g)
+    tuples = [own]
+    if final_candidates > 1:
+        sources = sorted(((ev.score, key) for key, ev in objective.memo.items() if ev.quality > 0.0),
+                         reverse=True)[:SOURCE_FACTOR * final_candidates]
+        pool: dict[tuple[int, ...], float] = {}
+        for _, (depth, t) in sources:
+            node = np.asarray(t, dtype=np.int64)
+            for d in range(depth, bottom):
+                node = random_child(h, d, node, rng)
+            key = tuple(int(j) for j in node)
+            ev = objective(bottom, node)
+            if key != own and ev.quality > 0.0:
+                pool[key] = ev.score
+        tuples += sorted(pool, key=pool.get, reverse=True)[:final_candidates - 1]
+    budget = hand_candidates * len(tuples) if max_refinements is None else max(max_refinements, 1)
+    chosen = None
+    for t in tuples:
+        node = np.asarray(t, dtype=np.int64)
+        ev = objective(bottom, node)
+        if chosen is not None and budget <= 0:
+            break
+        if chosen is not None and ev.quality <= 0.0:
+            continue
+        units = h.order[h.levels[bottom].start[node]]
+        points, normals = h.space.points[units], h.space.normals[units]
+        # Alg. 1's result: hand_candidates entries; the others (and a result that is not force
+        # closure, then only a fallback): the prioritised entry
+        hands = hand_candidates if chosen is None and (ev.quality > 0.0 or len(tuples) == 1) else 1
+        hand, budget = _hand_for_contacts(hand_model, table, collider, points, normals, hands, budget)
+        if chosen is None:
+            chosen = (ev, points, normals, hand)          # Alg. 1's own result: the fallback
+        if ev.quality > 0.0 and hand[3] and hand[2] <= REACH_TOL:
+            chosen = (ev, points, normals, hand)
+            break
+    final, points, normals, (q, pose, reach, free, q0) = chosen
+    return GraspPlan(contacts=points, normals=normals, q=q, palm_pose=pose, quality=final.quality,
+                     residual=final.residual, time_s=time.perf_counter() - t0, iterations=iterations,
+                     collision_free=free, reach_error=reach, objective=final.theta,
+                     initial_objective=float(initial), table_q=q0)
+
+
+def _hand_for_contacts(hand_model, table: ReachabilityTable, collider: ObjectCollider, points: np.ndarray,
+                       normals: np.ndarray, hand_candidates: int, budget: int):
+    """The hand for three contacts: the prioritised table entry (eq. 14's joint_g*) first, then
+    the next nearest entries, each refined (one unit of ``budget`` each, at least one); the
+    first that reaches the contacts without touching the object wins, else the prioritised one.
+    Returns ((q, palm_pose, reach_error, collision_free, table_q), budget left)."""
     feats = contact_features_one(points, normals, hand_model.fingertip_radius)
     q_star, _, row_star = table.query(feats)
     rows, _ = table.candidates(feats, hand_candidates)
     starts = [q_star] + [table.q[r].astype(float) for r in rows if r != row_star]
     best = None
     for q0 in starts[:max(1, hand_candidates)]:
+        if best is not None and budget <= 0:
+            break
         q, pose, reach = refine_configuration(hand_model, q0, points, normals)
+        budget -= 1
         free = not collider.collides(hand_model, q, pose)
         if best is None:
             best = (q, pose, reach, free, q0)
         if free and reach <= REACH_TOL:
             best = (q, pose, reach, free, q0)
             break
-    q, pose, reach, free, q0 = best
-    return GraspPlan(contacts=points, normals=normals, q=q, palm_pose=pose, quality=final.quality,
-                     residual=final.residual, time_s=time.perf_counter() - t0, iterations=iterations,
-                     collision_free=free, reach_error=reach, objective=final.theta,
-                     initial_objective=float(initial), table_q=q0)
+    return best, budget

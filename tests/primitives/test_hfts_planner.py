@@ -69,3 +69,24 @@ def test_planning_from_the_cloud_alone(setup):
     assert plan.contacts.shape == (3, 3) and plan.q.shape == (12,)
     with pytest.raises(PlanningError, match="max_iter"):
         plan_grasp(p, n, hand_model=hand, table=table, seed=3, hfts=h, max_iter=-1)
+
+
+def test_more_final_candidates_find_more_holding_grasps(setup):
+    """Alg. 1's own result is tried first and the search is the same, so every run that
+    succeeds with one final candidate succeeds with more; on a cylinder more do (measured with
+    this 20k-entry table: 7 -> 9 of these 20 seeds; with the 1M-entry table and maxIter 100 the
+    gain is larger, benchmarks/hfts_fig14.py)."""
+    hand, table, mesh, p, n, h, col = setup
+    seeds = range(200, 220)
+    one = [plan_grasp(p, n, hand_model=hand, table=table, seed=s, hfts=h, collider=col, max_iter=40,
+                      final_candidates=1, max_refinements=None) for s in seeds]
+    many = [plan_grasp(p, n, hand_model=hand, table=table, seed=s, hfts=h, collider=col, max_iter=40,
+                       final_candidates=8, max_refinements=10) for s in seeds]
+    assert all(b.success for a, b in zip(one, many) if a.success)
+    assert sum(b.success for b in many) >= sum(a.success for a in one) + 2
+    for plan in many:
+        if plan.success:        # the reported contacts are the chosen tuple's: Q recomputed there
+            assert epsilon_qhull(plan.contacts, plan.normals, centre=h.centre, length=h.size) == \
+                pytest.approx(plan.quality)
+            assert not col.collides(hand, plan.q, plan.palm_pose)
+    assert all(pl.iterations == 40 * (h.n_levels - 1) for pl in many)
