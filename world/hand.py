@@ -43,6 +43,12 @@ Modelling choices (each one place in this file):
 * **Sensing.** A fingertip's contact and force come from the last collision result,
   filtered by the fingertip's sphere and the object's pieces (DESIGN.md); the force is
   the object's force on the fingertip (world frame, summed over the contact points).
+* **Tactile.** Each fingertip carries a BioTac-like array (``world.tactile``: 19
+  electrodes, counts around a baseline): each step the contact location on a fingertip
+  is the force-weighted mean of its DART contact points; every 10 ms of simulated time
+  (100 Hz, the seed's rate) the readings are refreshed from the force and location in
+  the fingertip frame, noise from the world's seed, and held in between
+  (``FingertipState.tactile``; the trace has each fingertip's mean rise over baseline).
 * **The object** is one free body with the ``GraspObject``'s collision pieces as shapes,
   its mass ``total_mass``; the inertia is the mesh's (trimesh, uniform density) scaled
   to that mass, its centre of mass the mesh's (the fill is taken as spread like the
@@ -69,6 +75,7 @@ from knowexec.world.interface import (
 )
 from knowexec.world.objects import GraspObject
 from knowexec.world.point_cloud import PointCloud, camera_cloud, camera_looking_at, cloud_for_planning, thin_cloud
+from knowexec.world.tactile import BioTacParams, TactileSampler
 
 #: What the grasp table's perceive() can see of its object.
 CLOUDS = ("surface", "camera")
@@ -498,6 +505,7 @@ class GraspTableParams:
     object_name: str = "object"          # the object's name in the observation (its spec's)
     cloud: str = "surface"               # what perceive() sees of it: "surface" (the whole, even) or "camera" (one view)
     cloud_spacing: float = 0.004         # m between the cloud's points
+    tactile: BioTacParams | None = None  # the fingertips' tactile model (None: the default at the hand's fingertip radius)
 
 
 def default_palm_pose(height: float = 0.25) -> np.ndarray:
@@ -524,13 +532,14 @@ class GraspTableWorld:
     """
 
     robot = "allegro"
-    senses = frozenset({"position", "velocity", "force", "orientation", "contact"})
+    senses = frozenset({"position", "velocity", "force", "orientation", "contact", "tactile"})
     trace_columns = (*EE_COLUMNS, *(f"q{i}" for i in range(12)), *(f"q_cmd{i}" for i in range(12)),
-                     *(f"true_{n}" for n in TRUTH))
+                     *(f"true_{n}" for n in TRUTH), *(f"tactile_{f}" for f in FINGERS))
     plot_panels = (
         Panel("palm and object height (m)", (("pos_z", "palm z"), ("true_object_z", "object z"))),
         Panel("fingertip force z (N)", tuple((f"true_{f}_fz", f) for f in FINGERS)),
         Panel("fingertip contact", tuple((f"true_{f}_contact", f) for f in FINGERS)),
+        Panel("tactile: mean rise over baseline (counts)", tuple((f"tactile_{f}", f) for f in FINGERS)),
         Panel("joint angles (rad)", tuple((f"q{i}", n) for i, n in enumerate(allegro_model().joint_names))),
     )
 
@@ -566,6 +575,12 @@ class GraspTableWorld:
         self._tau = np.zeros(len(self.model.joint_names))
         self._tip_contact = np.zeros(len(FINGERS), dtype=bool)
         self._tip_force = np.zeros((len(FINGERS), 3))
+        self._tip_point = np.full((len(FINGERS), 3), np.nan)       # contact location (world), NaN: none
+        tactile = params.tactile or BioTacParams(radius=params.hand.fingertip_radius)
+        if not np.isclose(tactile.radius, params.hand.fingertip_radius):
+            raise HandWorldError(f"GraspTableParams.tactile.radius ({tactile.radius} m) must be the fingertip "
+                                 f"radius HandParams.fingertip_radius ({params.hand.fingertip_radius} m)")
+        self._tactile = TactileSampler(len(FINGERS), tactile, seed=params.seed)
         if params.cloud not in CLOUDS:
             raise HandWorldError(f"GraspTableParams.cloud must be one of {', '.join(CLOUDS)}, got {params.cloud!r}")
         self._cloud: PointCloud | None = None
@@ -606,11 +621,20 @@ class GraspTableWorld:
         self._world.step()
         self._n += 1
         self._read_contacts()
+        if self._tactile.due(self.t):
+            force, point = self._fingertip_frame_contacts()
+            self._tactile.update(self.t, force, point)
 
     def _read_contacts(self) -> None:
-        """Fingertip contacts and forces from the last collision result (fingertip sphere vs object)."""
+        """Fingertip contacts, forces and contact locations from the last collision result
+        (fingertip sphere vs object); a fingertip's location is its contact points' mean
+        weighted by their force magnitudes (their plain mean if all are zero)."""
         contact = np.zeros(len(FINGERS), dtype=bool)
         force = np.zeros((len(FINGERS), 3))
+        moment = np.zeros((len(FINGERS), 3))          # sum of weight * point
+        weight = np.zeros(len(FINGERS))
+        points = np.zeros((len(FINGERS), 3))
+        count = np.zeros(len(FINGERS))
         tips, obj = self._tip_index, self._object_shapes
         for c in self._world.getLastCollisionResult().getContacts():
             s1, s2 = id(c.collisionObject1.getShape()), id(c.collisionObject2.getShape())
@@ -621,8 +645,39 @@ class GraspTableWorld:
             else:
                 continue
             contact[f] = True
-            force[f] += sign * np.asarray(c.force)
-        self._tip_contact, self._tip_force = contact, force
+            fc = np.asarray(c.force)
+            pc = np.asarray(c.point)
+            force[f] += sign * fc
+            w = float(np.sqrt(fc @ fc))
+            moment[f] += w * pc
+            weight[f] += w
+            points[f] += pc
+            count[f] += 1.0
+        located = np.where((weight > 0.0)[:, None], moment / np.maximum(weight, 1e-300)[:, None],
+                           points / np.maximum(count, 1.0)[:, None])
+        located[~contact] = np.nan
+        self._tip_contact, self._tip_force, self._tip_point = contact, force, located
+
+    def _fingertip_frame_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(3, 3) forces on the fingertips and (3, 3) contact locations, each in its fingertip's
+        frame; a fingertip out of contact has zero force and its pad's centre (+x) as location."""
+        tips = self.hand.fingertip_poses()
+        rot = tips[:, :3, :3]
+        force = np.einsum("fji,fj->fi", rot, self._tip_force)                  # R^T f
+        point = np.einsum("fji,fj->fi", rot, self._tip_point - tips[:, :3, 3])  # R^T (p - o)
+        point[~self._tip_contact] = (self.params.hand.fingertip_radius, 0.0, 0.0)
+        return force, point
+
+    def fingertip_contact_points(self) -> np.ndarray:
+        """(3, 3) each fingertip's contact location of the last step in its own frame (m;
+        the sphere's centre the origin), NaN rows for the fingertips not in contact."""
+        _, point = self._fingertip_frame_contacts()
+        point[~self._tip_contact] = np.nan
+        return point
+
+    def tactile(self) -> tuple[np.ndarray, float]:
+        """(3, 19) the fingertips' tactile readings (counts) held now, and the time they were sampled (s)."""
+        return self._tactile.reading.copy(), self._tactile.sampled_at
 
     def fingertip_contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """(3,) contact flags and (3, 3) forces on the fingertips (N, world) of the last step."""
@@ -651,8 +706,9 @@ class GraspTableWorld:
         palm = hand.palm_pose()
         twist = hand.palm_twist()
         tips = hand.fingertip_poses()
+        reading = self._tactile.reading
         fingertips = {f: FingertipState(pose=tips[i], contact=bool(self._tip_contact[i]),
-                                        force=self._tip_force[i].copy())
+                                        force=self._tip_force[i].copy(), tactile=reading[i].copy())
                       for i, f in enumerate(FINGERS)}
         return Observation(t=self.t, position=palm[:3, 3].copy(), velocity=twist[:3].copy(),
                            force=-self._tip_force.sum(axis=0), orientation=palm[:3, :3].copy(),
@@ -690,8 +746,9 @@ class GraspTableWorld:
 
     def trace_values(self, obs: Observation, command: Command) -> list[float]:
         q = obs.hand.q if obs.hand is not None else self.hand.q
+        rise = (self._tactile.reading - self._tactile.model.baseline).mean(axis=1)
         return [*ee_trace_values(obs, command), *q.tolist(), *self.hand.q_target().tolist(),
-                *self._truth_values()]
+                *self._truth_values(), *rise.tolist()]
 
     def hold_command(self, obs: Observation) -> Command:
         """Hold still: the palm where it is, the joints at their targets (a grasp keeps its
