@@ -172,12 +172,14 @@ class BioTacModel:
     def read(self, force: np.ndarray, point: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Readings (counts): baseline + change + noise from ``rng`` (none without it),
         clipped to 12 bits. Shapes as ``change``."""
-        out = self.baseline + self.change(force, point)
+        out = self.change(force, point)
+        out += self.baseline
         if rng is not None and self.params.noise_std > 0.0:
-            out = out + rng.normal(0.0, self.params.noise_std, out.shape)
+            out += self.params.noise_std * rng.standard_normal(out.shape)
         if self.params.quantise:
-            out = np.rint(out)
-        return np.clip(out, 0.0, FULL_SCALE)
+            np.rint(out, out=out)
+        np.maximum(out, 0.0, out=out)                  # 12 bits (np.clip costs twice as much here)
+        return np.minimum(out, FULL_SCALE, out=out)
 
     def contact_direction(self, reading: np.ndarray, threshold: float = 10.0) -> np.ndarray | None:
         """The contact's outward normal (fingertip frame) as the tactile array sees it: the
