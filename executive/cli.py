@@ -504,7 +504,7 @@ def _run(args: argparse.Namespace) -> int:
     episode = _record_episode(args, task.task, result, started, ended, folder)
     print(f"{task.task}: {result.status} — {result.reason}")
     print(f"  simulated {result.sim_time:.2f} s in {result.wall_time:.2f} s "
-          f"({result.real_time_factor:.0f}x real time), {result.ticks} ticks")
+          f"({result.real_time_factor:.2g}x real time), {result.ticks} ticks")
     print(f"  run folder: {folder}")
     print(f"  episode: {episode or 'not recorded'}")
     return EXIT_OK if result.status == SUCCEEDED else EXIT_TASK_FAILED
