@@ -199,3 +199,14 @@ def test_an_open_hand_far_from_the_object_reads_the_baseline():
     for _ in range(25):
         twin.step(twin.hold_command(twin.observe()))
     np.testing.assert_array_equal(twin.tactile()[0], world.tactile()[0])
+
+
+def test_per_electrode_baselines_and_whole_counts():
+    base = tuple(2500.0 + 50.0 * k for k in range(N_ELECTRODES))
+    m = BioTacModel(BioTacParams(baseline=base, quantise=True))
+    p = _on_sphere(0.6, 0.1)
+    quiet = m.read(np.zeros(3), p)
+    np.testing.assert_array_equal(quiet, base)
+    pressed = m.read(_press(p, 3.0), p, np.random.default_rng(4))
+    np.testing.assert_array_equal(pressed, np.rint(pressed))
+    assert np.all(pressed >= np.asarray(base) - 6.0 * m.params.noise_std)
