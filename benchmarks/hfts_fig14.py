@@ -9,6 +9,10 @@ time of Q per grasp, the fast exact path against qhull, with their agreement.
 
     .venv/bin/python benchmarks/hfts_fig14.py                 # 100 grasps per object
     .venv/bin/python benchmarks/hfts_fig14.py --runs 20 --partial
+    .venv/bin/python benchmarks/hfts_fig14.py --runs 20 --final-candidates 1 --max-refinements -1   # Alg. 1's result alone
+
+``time(s)`` is the wall time of a run (``GraspPlan.time_s``), ``cpu(s)`` this process's CPU
+time for it (less sensitive to other processes on the machine).
 
 ``--partial`` plans on a single-view depth-camera cloud (world/point_cloud.camera_cloud,
 Kinect-like noise) instead of the whole-surface cloud; the collision check is against the
@@ -118,15 +122,17 @@ def main(argv: list[str] | None = None) -> int:
         h = build_hfts(pts, nrm, radius=hand.fingertip_radius)
         build_s = time.perf_counter() - t
         collider = ObjectCollider(mesh=obj.mesh)
-        times, attempts, reached = [], [], []
+        times, cpu, attempts, reached = [], [], [], []
         fails = {"not force closure": 0, "collision": 0, "not reached": 0}
         seed = args.seed * 1_000_003
         for _ in range(args.runs):
             for k in range(1, MAX_ATTEMPTS + 1):
+                c0 = time.process_time()
                 plan = plan_grasp(pts, nrm, hand_model=hand, table=table, seed=seed, max_iter=args.max_iter,
                                   stop=lambda s: False, hfts=h, collider=collider,
                                   final_candidates=args.final_candidates,
                                   max_refinements=None if args.max_refinements < 0 else args.max_refinements)
+                cpu.append(time.process_time() - c0)
                 seed += 1
                 times.append(plan.time_s)
                 stable = plan.force_closure and (not args.partial or _stable_on_mesh(plan, obj.mesh))
@@ -139,23 +145,23 @@ def main(argv: list[str] | None = None) -> int:
             reached.append(ok)
         capped = sum(1 for a, ok in zip(attempts, reached) if not ok)
         rows.append((name, h.n_units, h.n_levels, h.n_nodes, float(np.mean(times)), float(np.mean(attempts)),
-                     build_s, fails, capped))
+                     build_s, fails, capped, float(np.mean(cpu))))
         qrows.append((name, _q_timing(h, args.q_grasps, args.seed)))
         r = rows[-1]
-        print(f"  {name}: {r[1]} units, {r[2]} levels, {r[3]} nodes, {r[4]:.3f} s/run, {r[5]:.2f} runs "
+        print(f"  {name}: {r[1]} units, {r[2]} levels, {r[3]} nodes, {r[4]:.3f} s/run ({r[9]:.3f} s CPU), {r[5]:.2f} runs "
               f"(HFTS built in {build_s:.2f} s; failed runs: {fails}; {r[8]} grasps without success in "
               f"{MAX_ATTEMPTS} runs)", flush=True)
 
     kind = "partial single-view clouds" if args.partial else "whole-surface clouds"
     print(f"\nFigure 14 ({kind}; {args.runs} stable grasps per object, maxIter = {args.max_iter}, "
           f"stopCondition always false; runs per grasp capped at {MAX_ATTEMPTS}: 'capped' grasps count {MAX_ATTEMPTS})")
-    hdr = (f"{'object':<9}{'#units':>8}{'#levels':>8}{'#nodes':>8}{'time(s)':>9}{'runs':>6}"
+    hdr = (f"{'object':<9}{'#units':>8}{'#levels':>8}{'#nodes':>8}{'time(s)':>9}{'cpu(s)':>8}{'runs':>6}"
            f"{'capped':>7}  |{'seed:units':>11}{'levels':>7}{'nodes':>7}{'time(s)':>8}{'runs':>6}  |{'time ratio':>11}")
     print(hdr)
     print("-" * len(hdr))
-    for name, units, levels, nodes, tm, runs, _, _, capped in rows:
+    for name, units, levels, nodes, tm, runs, _, _, capped, cpu_s in rows:
         s = SEED_FIG14.get(name, (0, 0, 0, float("nan"), float("nan")))
-        print(f"{name:<9}{units:>8}{levels:>8}{nodes:>8}{tm:>9.3f}{runs:>6.2f}{capped:>7}  |"
+        print(f"{name:<9}{units:>8}{levels:>8}{nodes:>8}{tm:>9.3f}{cpu_s:>8.3f}{runs:>6.2f}{capped:>7}  |"
               f"{s[0]:>11}{s[1]:>7}{s[2]:>7}{s[3]:>8.2f}{s[4]:>6.2f}  |{s[3] / tm:>10.1f}x")
     print(f"\nQ per grasp (process CPU time, {args.q_grasps} random unit triples per object; "
           "fast exact path vs scipy qhull on the 24 wrenches)")
