@@ -69,6 +69,8 @@ def test_planning_from_the_cloud_alone(setup):
     assert plan.contacts.shape == (3, 3) and plan.q.shape == (12,)
     with pytest.raises(PlanningError, match="max_iter"):
         plan_grasp(p, n, hand_model=hand, table=table, seed=3, hfts=h, max_iter=-1)
+    with pytest.raises(PlanningError, match="final_candidates"):
+        plan_grasp(p, n, hand_model=hand, table=table, seed=3, hfts=h, final_candidates=0)
 
 
 def test_more_final_candidates_find_more_holding_grasps(setup):
