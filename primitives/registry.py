@@ -7,6 +7,7 @@ from knowexec.primitives.adaptive_force import CloseDrawer, OpenDrawer
 from knowexec.primitives.base import Primitive
 from knowexec.primitives.ds_motion import CDSMotion
 from knowexec.primitives.grasp import HandMove, HFTSGrasp
+from knowexec.primitives.object_impedance import ObjectImpedance
 
 PRIMITIVES: dict[str, type] = {
     OpenDrawer.name: OpenDrawer,
@@ -14,6 +15,7 @@ PRIMITIVES: dict[str, type] = {
     CDSMotion.name: CDSMotion,
     HFTSGrasp.name: HFTSGrasp,
     HandMove.name: HandMove,
+    ObjectImpedance.name: ObjectImpedance,
 }
 
 
