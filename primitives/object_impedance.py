@@ -326,10 +326,10 @@ class ObjectImpedance:
         tips, _ = fingertips_and_jacobians(hand.model, q)
         origin, rot = virtual_frame(tips)
         self.reference = (origin, rot)
-        self._start_distances = fingertip_distances(tips, origin)
+        self.start_distances = fingertip_distances(tips, origin)
         p = self.params
         self.rest = (np.asarray(p.rest_length, dtype=float) if p.rest_length is not None
-                     else p.rest_fraction * self._start_distances)
+                     else p.rest_fraction * self.start_distances)
         self.stiffness = np.asarray(p.grasp_stiffness, dtype=float)
         start = np.asarray(hand.palm_pose, dtype=float).copy()
         self._palm_target = start.copy()
@@ -348,7 +348,7 @@ class ObjectImpedance:
 
     def _signals(self) -> dict[str, float]:
         s = self.state
-        origin, dist = (self.reference[0], self._start_distances) if s is None else (s.origin, s.distances)
+        origin, dist = (self.reference[0], self.start_distances) if s is None else (s.origin, s.distances)
         spring = self.stiffness * (dist - self.rest)
         world = self._palm[:3, :3] @ origin + self._palm[:3, 3]
         values = (*self.stiffness, *self.rest, *world, *dist, *spring)

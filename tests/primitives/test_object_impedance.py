@@ -95,6 +95,13 @@ def test_parameters_are_checked_and_the_primitive_is_registered():
 
 # ----------------------------------------------------------------------------- in DART
 
+def _cache_dir(tmp_path_factory):
+    """One reachability-table cache for the module (the table is built once, ~4 s)."""
+    base = tmp_path_factory.getbasetemp() / "object_impedance_cache"
+    base.mkdir(exist_ok=True)
+    return base
+
+
 @pytest.fixture(scope="module")
 def can_grasp(tmp_path_factory):
     """The cola can (0.066 kg) and a planned HFTS grasp of it (the hfts_grasp segment's own path)."""
@@ -105,7 +112,7 @@ def can_grasp(tmp_path_factory):
     from knowexec.world.objects import grasp_object
 
     old = os.environ.get("KNOWEXEC_CACHE")
-    os.environ["KNOWEXEC_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    os.environ["KNOWEXEC_CACHE"] = str(_cache_dir(tmp_path_factory))
     try:
         obj = grasp_object("cola_can", fill_mass=FILL)
         world = GraspTableWorld(GraspTableParams(obj=obj))
@@ -150,7 +157,7 @@ def _hold(can_grasp, k: float) -> dict:
     rot = world.hand.palm_pose()[:3, :3]
     return dict(rise=np.array(rise), norms=np.array(norms), contacts=np.array(contacts), sensed=forces,
                 commanded=(s.spring + s.manipulation) @ rot.T, distances=s.distances, rest=prim.rest.copy(),
-                start=prim._start_distances.copy(), torques=s.torques, internals=prim.internals(),
+                start=prim.start_distances.copy(), torques=s.torques, internals=prim.internals(),
                 weight=obj.total_mass * 9.81)
 
 
@@ -229,3 +236,54 @@ def test_without_an_object_the_distances_settle_at_l(can_grasp):
         assert not world.fingertip_contacts()[0].any()
         np.testing.assert_allclose(prim.state.distances, rest, atol=tolerance, err_msg=f"joint friction {friction}")
         assert np.all(np.abs(prim.state.distances - rest) < 0.15 * (start - rest))
+
+
+SPEC = """\
+object: can
+kind: rigid
+mesh: cola_can
+---
+task: grasp_and_lift_can
+name: [can]
+world: grasp_table
+robot: allegro
+sequence: [1, 2]
+segments:
+  - id: 1
+    object: can
+    primitive: hfts_grasp
+    attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]
+    threshold: 0.01
+    stop: {fingertips_touching: {count: 3, force: 0.3}}
+    timeout: 8
+    parameters: {table_size: 20000, seed: 0, max_runs: 10}
+  - id: 2
+    object: can
+    primitive: object_impedance
+    attractor: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]
+    threshold: 0.01
+    stop: {object_raised: {object: can, height: 0.04}}
+    timeout: 3
+    parameters: {grasp_stiffness: [50, 50, 50], palm_displacement: [0, 0, 0.08]}
+"""
+
+
+def test_under_the_plan_tree_hfts_grasp_then_object_impedance_lifts_the_can(tmp_path, tmp_path_factory, monkeypatch,
+                                                                            can_grasp):
+    from knowexec.executive.runner import SUCCEEDED, RunOptions, run_task
+    from knowexec.executive.vocabulary import default_vocabulary
+    from knowexec.knowledge.loader import load_spec_file
+
+    monkeypatch.setenv("KNOWEXEC_CACHE", str(_cache_dir(tmp_path_factory)))     # the table can_grasp built
+    path = tmp_path / "lift.yaml"
+    path.write_text(SPEC, encoding="utf-8")
+    obj, task = load_spec_file(path, default_vocabulary())
+    result = run_task(task, {"can": obj}, RunOptions(seed=0))
+    assert result.status == SUCCEEDED, result.reason
+    grasp, lift = result.segments
+    assert lift.status == SUCCEEDED
+    assert result.world.truth()["object_z"] > 0.04
+    signals = lift.final_internals
+    assert set(ObjectImpedance.signals) <= set(signals)
+    assert [signals[f"K{i}"] for i in (1, 2, 3)] == [50.0, 50.0, 50.0]
+    assert all(signals[f"dist{i}"] > signals[f"L{i}"] > 0.0 for i in (1, 2, 3))
