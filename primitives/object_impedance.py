@@ -32,6 +32,11 @@ The palm holds where it is or moves by ``palm_displacement`` (world frame), like
 vf_z``, the fingertip distances ``dist1..dist3`` (``|dp_i|``, m) and the grasp springs'
 forces ``spring1..spring3`` (N, ``K_i (|dp_i| - L_i)``).
 
+Measured on the planned grasp of the cola can (tests/primitives/test_object_impedance.py): with
+``L_i = 0.5 |dp_i|`` it holds at K = 50 and 100 N/m; from about 150 N/m the thumb's joints reach
+``max_torque`` (the thumb opposes two fingers and its |dp| is about twice theirs, so its
+spring pulls about twice as hard) and the can slips out.
+
 A fingertip here is its sphere's centre (the model's fingertip), not the contact point the
 seed reads from the BioTac: ``|dp_i|`` is then the contact's distance plus about the radius.
 """
@@ -166,28 +171,26 @@ def _chain_kinematics(q: np.ndarray, origins: np.ndarray, axes: np.ndarray, tip_
             jac[f, 2, j] = a[j, 0] * d[1] - a[j, 1] * d[0]
 
 
-def _stacked_chains(model: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    cached = _CHAINS.get(id(model))
-    if cached is None or cached[0] is not model:
-        chains = model.chains
-        cached = (model, np.ascontiguousarray(np.stack([c.joint_origins for c in chains]), dtype=float),
-                  np.ascontiguousarray(np.stack([c.axes for c in chains]), dtype=float),
-                  np.ascontiguousarray(np.stack([c.tip for c in chains]), dtype=float))
-        _CHAINS[id(model)] = cached
-    return cached[1], cached[2], cached[3]
+def stacked_chains(model: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The hand model's chains as the compiled kinematics takes them: joint origins (F, 4, 4, 4),
+    joint axes (F, 4, 3) and tip offsets (F, 3) (the primitive stacks them once a segment)."""
+    chains = model.chains
+    return (np.ascontiguousarray(np.stack([c.joint_origins for c in chains]), dtype=float),
+            np.ascontiguousarray(np.stack([c.axes for c in chains]), dtype=float),
+            np.ascontiguousarray(np.stack([c.tip for c in chains]), dtype=float))
 
 
-_CHAINS: dict[int, tuple[Any, np.ndarray, np.ndarray, np.ndarray]] = {}   # a read-only cache of constants
-
-
-def fingertips_and_jacobians(model: Any, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def fingertips_and_jacobians(model: Any, q: np.ndarray,
+                             chains: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                             ) -> tuple[np.ndarray, np.ndarray]:
     """(3, 3) fingertip centres and (3, 3, 4) their Jacobians (palm frame) at one configuration.
 
     The same chains as ``model.fingertip_positions`` / ``fingertip_jacobians`` (their joint
     origins, axes and tips: the model stays the one source of truth; a test checks they
-    agree), compiled for one ``q``: the model's batch code costs ~0.8 ms a call for a batch of
-    one and the controller runs every 1 ms tick. Column j: a_j x (p_tip - p_j)."""
-    origins, axes, tip_offsets = _stacked_chains(model)
+    agree), compiled (numba) for one ``q``: ~15 us a call where the model's batch code takes
+    ~0.6 ms for the Jacobians of a batch of one, and the controller runs every 1 ms tick.
+    ``chains``: ``stacked_chains(model)``, if already made. Column j: a_j x (p_tip - p_j)."""
+    origins, axes, tip_offsets = stacked_chains(model) if chains is None else chains
     tips = np.empty((origins.shape[0], 3))
     jac = np.empty((origins.shape[0], 3, 4))
     _chain_kinematics(np.ascontiguousarray(q, dtype=float), origins, axes, tip_offsets, tips, jac)
@@ -262,13 +265,13 @@ class ImpedanceState:
 
 
 def object_impedance_torques(model: Any, q: np.ndarray, dq: np.ndarray, params: ObjectImpedanceParameters,
-                             stiffness: np.ndarray, rest: np.ndarray,
-                             reference: tuple[np.ndarray, np.ndarray]) -> ImpedanceState:
+                             stiffness: np.ndarray, rest: np.ndarray, reference: tuple[np.ndarray, np.ndarray],
+                             chains: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> ImpedanceState:
     """The finger torques of one tick (module doc), palm frame: ``stiffness`` the K_i, ``rest``
     the L_i, ``reference`` the VF pose (origin, rotation) the object impedance holds; the
     other gains from ``params``."""
     p = params
-    tips, jac = fingertips_and_jacobians(model, q)              # (3, 3), (3, 3, 4)
+    tips, jac = fingertips_and_jacobians(model, q, chains)      # (3, 3), (3, 3, 4)
     tip_v = np.einsum("fkj,fj->fk", jac, np.asarray(dq).reshape(N_TIPS, 4))
     origin, rot = virtual_frame(tips)
     spring = spring_forces(tips, origin, stiffness, rest,
@@ -323,7 +326,8 @@ class ObjectImpedance:
         q = np.asarray(hand.q, dtype=float)
         if q.shape != (4 * N_TIPS,):
             raise ObjectImpedanceError(f"{self.name}: needs a three-finger hand of 12 joints, got {q.shape[0]}")
-        tips, _ = fingertips_and_jacobians(hand.model, q)
+        self._chains = stacked_chains(hand.model)
+        tips, _ = fingertips_and_jacobians(hand.model, q, self._chains)
         origin, rot = virtual_frame(tips)
         self.reference = (origin, rot)
         self.start_distances = fingertip_distances(tips, origin)
@@ -341,7 +345,7 @@ class ObjectImpedance:
     def update(self, obs: Observation) -> Command:
         hand = obs.hand
         self.state = object_impedance_torques(hand.model, hand.q, hand.dq, self.params, self.stiffness,
-                                              self.rest, self.reference)
+                                              self.rest, self.reference, self._chains)
         self._palm = np.asarray(hand.palm_pose, dtype=float)
         self._internals = self._signals()
         return Command(hand_torques=self.state.torques, hand_pose=self._palm_target)
