@@ -212,9 +212,10 @@ def test_at_rest_the_fingertip_forces_balance_the_springs_and_the_weight(holds, 
 
 
 def test_without_an_object_the_distances_settle_at_l(can_grasp):
-    """No object in reach (it stands 0.3 m away): nothing but the springs, so |dp_i| -> L_i. With
-    the joints' Coulomb friction off, exactly; with it on (HandParams' 0.002 N m), until the
-    springs' remaining force K |dp_i - L_i| is what that friction holds at the fingertip."""
+    """No object in reach (it stands 0.3 m away): nothing but the springs, so |dp_i| -> L_i:
+    exactly with the joints' Coulomb friction and the object impedance off (nothing else pulls);
+    with both on (HandParams' 0.002 N m; the VF held where it started), until the springs'
+    remaining force K |dp_i - L_i| is what the friction holds at the fingertip (0.1 N)."""
     from knowexec.world.hand import GraspTableParams, GraspTableWorld, HandParams, default_palm_pose
 
     obj, plan, model = can_grasp
@@ -225,13 +226,15 @@ def test_without_an_object_the_distances_settle_at_l(can_grasp):
     start = fingertip_distances(tips, origin)
     rest = 0.85 * start
     k = 2 * K
-    for friction, tolerance in ((0.0, 5e-4), (0.002, 0.1 / k)):
+    bare = {"object_stiffness": 0.0, "object_rotational_stiffness": 0.0}
+    for friction, gains, tolerance in ((0.0, bare, 5e-5), (0.002, {}, 0.1 / k)):
         world = GraspTableWorld(GraspTableParams(obj=obj, object_pose=away, palm_pose=default_palm_pose(0.3),
                                                  q0=tuple(plan.q.tolist()), hand=HandParams(joint_friction=friction)),
                                 model)
-        prim = ObjectImpedance(ObjectImpedanceParameters(grasp_stiffness=(k, k, k), rest_length=tuple(rest.tolist())))
+        prim = ObjectImpedance(ObjectImpedanceParameters(grasp_stiffness=(k, k, k), rest_length=tuple(rest.tolist()),
+                                                         **gains))
         prim.initialise(world.observe())
-        for _ in range(800):
+        for _ in range(1000):
             world.step(prim.update(world.observe()))
         assert not world.fingertip_contacts()[0].any()
         np.testing.assert_allclose(prim.state.distances, rest, atol=tolerance, err_msg=f"joint friction {friction}")
