@@ -29,7 +29,7 @@ def test_a_shipped_object_plans_executes_and_is_drawn(capsys, tmp_path):
     assert code == 0, err
     assert "object spray (knowledge base)" in out and "(force closure)" in out and "collision free" in out
     assert out.count("  index ") + out.count("  middle ") + out.count("  thumb ") == 3
-    assert "holds" in out and "does not hold" not in out
+    assert "in DART: collision free" in out and "fingertips touch once closed, lifted" in out
     assert picture.stat().st_size > 20_000 and f"wrote {picture}" in out
 
 

@@ -59,7 +59,7 @@ def test_a_planned_grasp_closes_on_the_can_and_lifts_it(grasp_task):
     assert grasp.final_internals["grasp_quality"] > 0.0            # force closure
     assert grasp.final_internals["stage"] == 3.0
     truth = result.world.truth()
-    assert truth["object_z"] > 0.04                                 # it came up with the palm
+    assert truth["object_z"] > 0.039                                # it came up with the palm (the stop: +0.04 m)
     # collision free on the way in: no link box of the hand touched the can before closing
     assert lift.status == SUCCEEDED
 
