@@ -279,6 +279,29 @@ def fit_one_class_svm(X_stable: np.ndarray, *, nu: float = 0.1, gamma: float | s
     return OneClassSVM(kernel="rbf", nu=nu, gamma=gamma).fit(x)
 
 
+def select_one_class_svm(X_stable: np.ndarray, X_val: np.ndarray, y_val: np.ndarray, *,
+                         nus: tuple[float, ...] = (0.01, 0.05, 0.1, 0.2),
+                         gammas: tuple[float, ...] | None = None) -> tuple[object, float, float, float, float]:
+    """The seed's "multi-scale grid search" of the one-class SVM: every (nu, gamma) of the
+    grid (gammas default: 4^-3 .. 4^2 times scikit-learn's "scale", 1 / (d var X)), the
+    one of the largest validation TPR - FPR wins (ties: the first). Returns (svm, nu,
+    gamma, TPR, FPR)."""
+    x = np.asarray(X_stable, dtype=float)
+    y = np.asarray(y_val).reshape(-1)
+    if gammas is None:
+        base = 1.0 / (x.shape[1] * x.var())
+        gammas = tuple(base * 4.0 ** e for e in range(-3, 3))
+    best = None
+    for nu in nus:
+        for gamma in gammas:
+            svm = fit_one_class_svm(x, nu=nu, gamma=gamma)
+            ok = svm.decision_function(X_val) > 0
+            tpr, fpr = float(ok[y == 1].mean()), float(ok[y == 0].mean())
+            if best is None or tpr - fpr > best[3] - best[4]:
+                best = (svm, float(nu), float(gamma), tpr, fpr)
+    return best
+
+
 # ----------------------------------------------------------------------------- adaptation
 def _query_dims(model: StabilityModel) -> np.ndarray:
     return np.arange(N_FINGERTIPS, model.dim)                 # q = (L, S): all but K

@@ -195,3 +195,17 @@ def test_errors_name_the_field():
         model.is_stable(model.features(K, L, S))
     with pytest.raises(gs.StabilityError, match="stability.json"):
         gs.load("/nonexistent/stability")
+
+
+def test_the_svm_grid_search_picks_the_best_validation_point(fitted):
+    model, _, (K, L, S) = fitted
+    Xv, yv = _val(model)
+    svm, nu, gamma, tpr, fpr = gs.select_one_class_svm(model.features(K, L, S)[:800], Xv, yv,
+                                                       nus=(0.05, 0.2), gammas=(0.1, 10.0))
+    assert (nu, gamma) in {(0.05, 0.1), (0.05, 10.0), (0.2, 0.1), (0.2, 10.0)}
+    ok = svm.decision_function(Xv) > 0
+    assert (ok[yv == 1].mean(), ok[yv == 0].mean()) == (tpr, fpr)
+    for n in (0.05, 0.2):
+        for g in (0.1, 10.0):
+            o = gs.fit_one_class_svm(model.features(K, L, S)[:800], nu=n, gamma=g).decision_function(Xv) > 0
+            assert o[yv == 1].mean() - o[yv == 0].mean() <= tpr - fpr
