@@ -302,6 +302,44 @@ def select_one_class_svm(X_stable: np.ndarray, X_val: np.ndarray, y_val: np.ndar
     return best
 
 
+@dataclass(frozen=True)
+class RocBand:
+    """Figure 9's band: the mean and standard deviation over cross-validation folds of the
+    TPR at each FPR of a common grid."""
+
+    fpr: np.ndarray
+    tpr_mean: np.ndarray
+    tpr_std: np.ndarray
+
+
+def cross_validated_roc(K: np.ndarray, L: np.ndarray, S: np.ndarray, labels: np.ndarray, *,
+                        folds: int = 5, n_points: int = 101, seed: int = 0, **fit_kw) -> RocBand:
+    """The GMM's ROC (log-likelihood score) over ``folds``-fold cross-validation of the
+    stable examples (the seed's 5 folds): each fold is fitted on the other stable folds and
+    scored on its own stable rows and all unstable rows; each fold's TPR is taken at the FPR
+    grid (the best TPR with FPR <= grid value, a step ROC)."""
+    y = np.asarray(labels).reshape(-1)
+    k, ll = _rows(K, N_FINGERTIPS, "K"), _rows(L, N_FINGERTIPS, "L")
+    s = _rows(S, N_FINGERTIPS * CHANNELS_PER_FINGERTIP, "S")
+    if folds < 2:
+        raise StabilityError(f"folds must be >= 2, got {folds}")
+    stable, unstable = np.flatnonzero(y == 1), np.flatnonzero(y == 0)
+    if unstable.size == 0 or stable.size < folds:
+        raise StabilityError("cross-validation needs unstable examples and >= folds stable ones")
+    parts = np.array_split(np.random.default_rng(seed).permutation(stable), folds)
+    grid = np.linspace(0.0, 1.0, n_points)
+    curves = []
+    for f, test in enumerate(parts):
+        train = np.setdiff1d(stable, test)
+        model = fit_stability(k[train], ll[train], s[train], seed=seed + f, **fit_kw)
+        rows = np.concatenate([test, unstable])
+        roc = roc_curve_points(model.log_likelihood(model.features(k[rows], ll[rows], s[rows])), y[rows])
+        ok = roc.fpr[None, :] <= grid[:, None] + 1e-12
+        curves.append(np.where(ok, roc.tpr[None, :], 0.0).max(axis=1))
+    c = np.array(curves)
+    return RocBand(grid, c.mean(axis=0), c.std(axis=0))
+
+
 # ----------------------------------------------------------------------------- adaptation
 def _query_dims(model: StabilityModel) -> np.ndarray:
     return np.arange(N_FINGERTIPS, model.dim)                 # q = (L, S): all but K
@@ -375,9 +413,10 @@ def load(directory: str | Path) -> StabilityModel:
 
 # ----------------------------------------------------------------------------- plot
 def plot_roc(path: str | Path, curves: dict[str, RocCurve], *,
-             chosen: dict[str, tuple[float, float]] | None = None, title: str = "ROC") -> Path:
-    """Figure 9: TPR against FPR per named curve, the chosen operating points marked
-    (``chosen``: name -> (fpr, tpr)). Written with matplotlib's Agg backend."""
+             chosen: dict[str, tuple[float, float]] | None = None,
+             bands: dict[str, RocBand] | None = None, title: str = "ROC") -> Path:
+    """Figure 9: TPR against FPR per named curve, cross-validation bands (mean +- std) and
+    the chosen operating points marked (``chosen``: name -> (fpr, tpr)). Matplotlib, Agg."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -385,6 +424,10 @@ def plot_roc(path: str | Path, curves: dict[str, RocCurve], *,
     for name, roc in curves.items():
         order = np.lexsort((roc.tpr, roc.fpr))
         ax.plot(roc.fpr[order], roc.tpr[order], label=name)
+    for name, band in (bands or {}).items():
+        line, = ax.plot(band.fpr, band.tpr_mean, "--", label=f"{name} (mean of folds)")
+        ax.fill_between(band.fpr, np.clip(band.tpr_mean - band.tpr_std, 0, 1),
+                        np.clip(band.tpr_mean + band.tpr_std, 0, 1), color=line.get_color(), alpha=0.25)
     for name, (fpr, tpr) in (chosen or {}).items():
         ax.plot([fpr], [tpr], "o", label=f"{name}: TPR {tpr:.1%}, FPR {fpr:.1%}")
     ax.plot([0, 1], [0, 1], ":", color="grey", lw=0.8)

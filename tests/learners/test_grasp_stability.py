@@ -209,3 +209,14 @@ def test_the_svm_grid_search_picks_the_best_validation_point(fitted):
         for g in (0.1, 10.0):
             o = gs.fit_one_class_svm(model.features(K, L, S)[:800], nu=n, gamma=g).decision_function(Xv) > 0
             assert o[yv == 1].mean() - o[yv == 0].mean() <= tpr - fpr
+
+
+def test_cross_validated_roc_band(tmp_path):
+    K, L, S, y = synthetic_grasps(400, 200, seed=9)
+    band = gs.cross_validated_roc(K, L, S, y, folds=3, n_points=21, seed=0, max_components=3)
+    assert band.fpr.shape == band.tpr_mean.shape == band.tpr_std.shape == (21,)
+    assert np.all(np.diff(band.tpr_mean) >= -1e-12) and band.tpr_mean[-1] == 1.0
+    assert band.tpr_mean[4] > 0.8                      # FPR 0.2: the synthetic classes separate
+    assert np.all(band.tpr_std >= 0.0) and np.all(band.tpr_std <= 0.5)
+    out = gs.plot_roc(tmp_path / "band.png", {}, bands={"GMM": band})
+    assert out.stat().st_size > 1000
