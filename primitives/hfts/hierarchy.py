@@ -7,6 +7,18 @@ a partition of at most ``leaf_size`` (10) units is not split again, its units ar
 each until every branch has reached single units: the bottom level holds every unit as
 its own node, and every level is a partition of Phi (a valid surrogate, eq. 5).
 
+Balance ("in this way, we can guarantee a balanced partitioning tree", under eq. 8; the
+seed's Fig. 14 has 5-6 levels for 2273-3207 units): the number of levels L is fixed first
+(``planned_levels``): the fewest for which ``base_partitions * branching^(L-3)`` partitions
+of ``leaf_size`` units hold Phi (5 levels up to 3200 units, 6 up to 12800). A node of
+depth d >= 1 holds at most ``leaf_size * branching^(L-2-d)`` units (its *capacity*), so
+every branch ends (<= leaf_size units) by depth L-2 and the bottom is depth L-1. Units go
+to their nearest centre (L2 in R^3) while the centres' capacities allow; where a centre
+would be over-full the assignment is greedy by distance (closest unit-centre pairs first,
+a full centre takes no more units). With nearest-centre partitions alone a few large
+branches needed 8-9 levels while the others ended early in chains of single units whose
+hop-h neighbourhoods held 1-5 nodes, so Alg. 1's last levels barely searched.
+
 Partition centres (eqs. 6-8): a Gaussian process with the thin-plate kernel
 ``k(r) = 2 r^3 - 3 Omega r^2 + Omega^3`` (eq. 7), Omega the partition's diameter (eq. 8),
 trained on the centres chosen so far (inputs: positions; outputs: the signed distance
@@ -21,7 +33,7 @@ centre is the unit nearest the partition's mean; the GP's noise variance is 1e-3
 (Taking the two criteria as a plain "or", max(v / k(0), (1 - m^T n) / 2), let the normal
 term pick clusters of centres on a cylinder's side and left a few partitions with a
 quarter of the units: 10 levels instead of 8 for 3456 units.) This is deterministic (no
-seed). Units then go to their nearest centre (L2 in R^3).
+seed). Units then go to their centres as described above.
 
 Nodes (eq. 3): position and normal are the means over the node's units (the normal then
 normalised), the penalty is the mean of the units' eq. 2 penalties.
@@ -149,6 +161,42 @@ def _ranges_mean(values: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.n
     return (cs[end] - cs[start]) / cnt
 
 
+def planned_levels(n_units: int, base_partitions: int = BASE_PARTITIONS, branching: int = BRANCHING,
+                   leaf_size: int = LEAF_SIZE) -> int:
+    """The number of levels of a balanced G_Phi (root and bottom included; see the module docstring)."""
+    if n_units <= 1:
+        return 1
+    if n_units <= leaf_size:
+        return 2
+    levels, held = 3, base_partitions * leaf_size
+    while held < n_units:
+        levels, held = levels + 1, held * branching
+    return levels
+
+
+def capacitated_labels(dist: np.ndarray, capacity: int) -> np.ndarray:
+    """Each row (unit) to a column (centre): the nearest one while no centre holds more than
+    ``capacity`` units, else greedy by distance (closest pairs first, full centres skipped)."""
+    n, k = dist.shape
+    if n > k * capacity:
+        raise HierarchyError(f"{n} units do not fit in {k} partitions of {capacity}")
+    labels = np.argmin(dist, axis=1)
+    if np.bincount(labels, minlength=k).max() <= capacity:
+        return labels
+    labels = np.full(n, -1)
+    room = np.full(k, capacity)
+    left = n
+    for flat in np.argsort(dist, axis=None, kind="stable"):
+        i, c = divmod(int(flat), k)
+        if labels[i] < 0 and room[c] > 0:
+            labels[i] = c
+            room[c] -= 1
+            left -= 1
+            if left == 0:
+                break
+    return labels
+
+
 def build_hierarchy(space: FingertipSpace, *, base_partitions: int = BASE_PARTITIONS, branching: int = BRANCHING,
                     leaf_size: int = LEAF_SIZE, hop: int = HOP) -> HFTS:
     """G_Phi of a fingertip space (eqs. 3-8); see the module's docstring."""
@@ -157,6 +205,7 @@ def build_hierarchy(space: FingertipSpace, *, base_partitions: int = BASE_PARTIT
         if int(v) != v or v < lo:
             raise HierarchyError(f"{name} must be an integer >= {lo} (got {v})")
     n = space.n_units
+    n_levels = planned_levels(n, base_partitions, branching, leaf_size)
     order = np.arange(n)
     starts, ends, parents = [np.array([0])], [np.array([n])], [np.array([-1])]
     child_ranges: list[tuple[np.ndarray, np.ndarray]] = []
@@ -176,7 +225,8 @@ def build_hierarchy(space: FingertipSpace, *, base_partitions: int = BASE_PARTIT
                 units = order[s:e]
                 k = base_partitions if depth == 0 else branching
                 centres = gp_centres(space.points[units], space.normals[units], k)
-                labels = np.argmin(cdist(space.points[units], space.points[units[centres]]), axis=1)
+                capacity = leaf_size * branching ** (n_levels - 3 - depth)     # of a child at depth + 1
+                labels = capacitated_labels(cdist(space.points[units], space.points[units[centres]]), capacity)
                 counts = np.bincount(labels, minlength=len(centres))
                 if np.count_nonzero(counts) < 2:               # coincident points: no split possible
                     bounds = list(range(s, e + 1))

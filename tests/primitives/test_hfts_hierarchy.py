@@ -5,7 +5,8 @@ import trimesh
 
 from knowexec.primitives.hfts.fingertip_space import CloudError, fingertip_space
 from knowexec.primitives.hfts.graph import neighbours, random_child, random_neighbour, random_node, tuple_penalty
-from knowexec.primitives.hfts.hierarchy import build_hierarchy
+from knowexec.primitives.hfts.hierarchy import (HierarchyError, build_hierarchy, capacitated_labels,
+                                                planned_levels)
 
 
 def _cloud(mesh, n=2500, seed=0):
@@ -66,6 +67,50 @@ def test_branching_20_then_4_and_leaf_size(cylinder_hfts):
             kids = range(lv.child_start[j], lv.child_end[j])
             assert all(nxt.parent[k] == j for k in kids)
             assert sum(nxt.end[k] - nxt.start[k] for k in kids) == size[j]
+
+
+def test_planned_levels_match_the_seeds_5_to_6_for_its_unit_counts():
+    # Fig. 14: 2273-3207 units in 5-6 levels (root and bottom included); 20 * 4^(L-3) leaves of 10 units
+    assert [planned_levels(n) for n in (1, 10, 11, 200, 201, 800, 801, 2273, 3200, 3201, 4500, 12800, 12801)] == \
+        [1, 2, 3, 3, 4, 4, 5, 5, 5, 6, 6, 6, 7]
+
+
+def test_tree_is_balanced_every_branch_ends_by_the_planned_depth(cylinder_hfts):
+    # under eq. 8: "we can guarantee a balanced partitioning tree"; a depth-d node holds at most 10 * 4^(L-2-d)
+    h = cylinder_hfts
+    assert 2000 <= h.n_units <= 3200
+    assert h.n_levels == planned_levels(h.n_units) == 5
+    for d in range(1, h.n_levels - 1):
+        size = h.levels[d].end - h.levels[d].start
+        assert size.max() <= 10 * 4 ** (h.n_levels - 2 - d)
+    assert np.all(h.levels[-2].end - h.levels[-2].start <= 10)   # the last partitions are leaves (<= 10 units)
+
+
+def test_deep_levels_have_real_neighbour_groups(cylinder_hfts):
+    # eq. 4 with h = 4: a node's group is its grandparent's descendants at its level; Alg. 1 searches there
+    h = cylinder_hfts
+    for d in (h.n_levels - 2, h.n_levels - 1):
+        g = h.levels[d].group_end - h.levels[d].group_start
+        assert np.median(g) >= 12
+
+
+def test_capacitated_labels_nearest_when_room_and_capacity_when_not():
+    rng = np.random.default_rng(3)
+    x, c = rng.random((200, 3)), rng.random((4, 3))
+    dist = np.linalg.norm(x[:, None] - c[None], axis=2)
+    assert np.array_equal(capacitated_labels(dist, 200), np.argmin(dist, axis=1))
+    near = np.argmin(dist, axis=1)
+    assert np.bincount(near, minlength=4).max() > 60
+    lab = capacitated_labels(dist, 60)
+    assert np.bincount(lab, minlength=4).max() == 60
+    moved = np.flatnonzero(lab != near)
+    assert moved.size > 0
+    for i in moved:     # it left its nearest centre only because that one was full of units closer to it
+        c0 = near[i]
+        assert np.count_nonzero(lab == c0) == 60
+        assert np.all(dist[lab == c0, c0] <= dist[i, c0])
+    with pytest.raises(HierarchyError, match="do not fit"):
+        capacitated_labels(dist, 49)
 
 
 def test_node_penalty_position_normal_are_means(cylinder_hfts):
