@@ -102,31 +102,35 @@ def _cache_dir(tmp_path_factory):
     return base
 
 
-@pytest.fixture(scope="module")
-def can_grasp(tmp_path_factory):
-    """The cola can (0.066 kg) and a planned HFTS grasp of it (the hfts_grasp segment's own path)."""
-    import os
+#: A planned HFTS grasp of the cola can (``plan_usable_grasp``, 2*10^4-entry table, seed 0, the
+#: hierarchy of 2026-12-20), kept as data: these tests are of the controller, and a planner that
+#: changes must not change the grasp they hold (object frame; q in the hand's joint order).
+CAN_GRASP = dict(
+    q=[0.47, 1.0766840837984155, 0.044067352243630564, 0.7284822666141946, 0.23309143589065984, 1.062108011006583,
+       0.11880773590277782, 0.6967599718903885, 1.3043914241572754, 0.018081040690968175, 0.15806658047820235,
+       0.4457014565958827],
+    palm_pose=[[-0.1403436667099422, -0.0753656786920033, -0.9872303022545966, 0.021781975123057764],
+               [0.9835969296185315, 0.10350501630968346, -0.14772877730398165, -0.1148734135937869],
+               [0.11331696810013005, -0.9917694924094141, 0.059603176648297944, 0.10898177871086413],
+               [0.0, 0.0, 0.0, 1.0]],
+    contacts=[[-0.030927128290964005, -0.011745619921946717, 0.02643763575917553],
+              [-0.03126568510489837, -0.010846096045157634, 0.09903732853168101],
+              [0.030755995788218783, 0.012200308074653178, 0.06846322758723485]],
+    normals=[[-0.935905926757326, -0.35225004792123293, 0.0], [-0.935905926757326, -0.35225004792123293, 0.0],
+             [0.9359059267573263, 0.3522500479212321, -0.0]],
+)
 
-    from knowexec.primitives.grasp import HFTSGraspParameters, plan_usable_grasp
-    from knowexec.world.hand import GraspTableParams, GraspTableWorld
+
+@pytest.fixture(scope="module")
+def can_grasp():
+    """The cola can (0.066 kg) and the planned grasp of it above (as data)."""
+    from types import SimpleNamespace
+
+    from knowexec.world.allegro import allegro_model
     from knowexec.world.objects import grasp_object
 
-    old = os.environ.get("KNOWEXEC_CACHE")
-    os.environ["KNOWEXEC_CACHE"] = str(_cache_dir(tmp_path_factory))
-    try:
-        obj = grasp_object("cola_can", fill_mass=FILL)
-        world = GraspTableWorld(GraspTableParams(obj=obj))
-        world.perceive()
-        state = world.observe().objects["object"]
-        found = plan_usable_grasp(state.points, state.normals, world.model,
-                                  HFTSGraspParameters(table_size=20000, seed=0), mesh=state.mesh, progress=False)
-    finally:
-        if old is None:
-            os.environ.pop("KNOWEXEC_CACHE", None)
-        else:
-            os.environ["KNOWEXEC_CACHE"] = old
-    assert found.usable
-    return obj, found.plan, world.model
+    plan = SimpleNamespace(**{k: np.array(v, dtype=float) for k, v in CAN_GRASP.items()})
+    return grasp_object("cola_can", fill_mass=FILL), plan, allegro_model()
 
 
 def _hold(can_grasp, k: float) -> dict:
