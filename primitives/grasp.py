@@ -16,7 +16,9 @@ and closes the fingers on it; ``hand_move`` moves the palm while the fingers kee
    about its joint stiffness times the joint error when it meets the surface.
 
 The segment's stop (a spec field, e.g. ``fingertips_touching: {count: 3}``) ends it; the
-primitive only moves. Signals: the plan's Q, residual, runs and planning time.
+primitive only moves. If no run gave a usable grasp, the hand holds still (``stage`` 0,
+``plan_usable`` 0) and the segment ends at its timeout: reaching for an unusable grasp pushes
+the object off. Signals: the stage, the plan's Q, residual, runs, planning time and usability.
 """
 from __future__ import annotations
 
@@ -30,9 +32,9 @@ import numpy as np
 from knowexec.primitives.base import HAND_JOINTS, ResolvedSegment
 from knowexec.world.interface import Command, Observation, Panel
 
-GRASP_SIGNALS = ("stage", "grasp_quality", "grasp_residual", "plan_runs", "plan_time")
+GRASP_SIGNALS = ("stage", "grasp_quality", "grasp_residual", "plan_runs", "plan_time", "plan_usable")
 GRASP_PANELS = (Panel("grasp plan", (("grasp_quality", "Q"), ("grasp_residual", "residual"))),
-                Panel("stage (1 plan, 2 reach, 3 close)", (("stage", "stage"),)))
+                Panel("stage (0 no usable grasp, 2 reach, 3 close)", (("stage", "stage"),)))
 
 
 def _positive(params: Any, names: tuple[str, ...]) -> None:
@@ -166,7 +168,13 @@ class HFTSGrasp:
         p, model = self.params, hand.model
         found = plan_usable_grasp(state.points, state.normals, model, p, mesh=state.mesh)
         best = found.plan
-        self.plan, self.runs, self.plan_time = best, found.runs, found.seconds
+        self.plan, self.runs, self.plan_time, self.usable = best, found.runs, found.seconds, found.usable
+        if not found.usable:                   # nothing safe to reach for: hold still (the segment times out)
+            self.stage = 0
+            self._hold = Command(hand_pose=None if hand.palm_pose is None else np.asarray(hand.palm_pose).copy(),
+                                 hand_q=None if hand.q_target is None else np.asarray(hand.q_target).copy())
+            self._internals = self._signals()
+            return
         obj_pose = np.asarray(state.pose, dtype=float)
         self._grasp_palm = obj_pose @ best.palm_pose
         centroid = obj_pose[:3, :3] @ best.contacts.mean(axis=0) + obj_pose[:3, 3]
@@ -187,10 +195,12 @@ class HFTSGrasp:
     def _signals(self) -> dict[str, float]:
         plan = self.plan
         return dict(zip(GRASP_SIGNALS, (float(self.stage), float(plan.quality), float(plan.residual),
-                                        float(self.runs), float(self.plan_time))))
+                                        float(self.runs), float(self.plan_time), float(self.usable))))
 
     def update(self, obs: Observation) -> Command:
         p = self.params
+        if self.stage == 0:
+            return self._hold
         palm = obs.hand.palm_pose if obs.hand.palm_pose is not None else None
         if self.stage == 2:
             target = self._waypoints[self._leg]

@@ -71,3 +71,20 @@ def test_the_preflight_refuses_an_unknown_mesh_and_a_bad_parameter(tmp_path):
     problems = preflight([obj, task], {"can": obj}.get, VOCAB)
     text = "\n".join(str(p) for p in problems)
     assert "teapot" in text and "table_size" in text
+
+
+def test_without_a_usable_grasp_the_hand_holds_still_and_the_segment_times_out(grasp_task):
+    """No run of Alg. 1 (here: none allowed past the first, with a friction nothing closes on) gives
+    a usable grasp: the hand does not reach for it (the object stays put) and the segment times out."""
+    import dataclasses
+
+    task, objects, _ = grasp_task
+    grasp, lift = task.segments
+    hopeless = dataclasses.replace(grasp, timeout=1.0,
+                                   parameters={**grasp.parameters, "max_runs": 1, "mu": 1e-6})
+    result = run_task(dataclasses.replace(task, segments=(hopeless, lift)), objects, RunOptions(seed=0))
+    assert result.status == "timed_out"
+    (seg,) = result.segments
+    assert seg.final_internals["plan_usable"] == 0.0 and seg.final_internals["stage"] == 0.0
+    truth = result.world.truth()
+    assert abs(truth["object_x"]) < 0.002 and abs(truth["object_y"]) < 0.002      # nothing pushed it
