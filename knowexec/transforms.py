@@ -123,6 +123,21 @@ def is_identity_rotation(r: Any) -> bool:
 
 # ----------------------------------------------------------------------------- orientation error
 
+def best_fit_transform(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """The rigid transform T (4x4) minimising sum_i w_i |T src_i - dst_i|^2 over (n, 3) point
+    sets (Kabsch / Umeyama without scale: SVD of the weighted cross-covariance, det fixed to +1)."""
+    src, dst = np.asarray(src, dtype=float), np.asarray(dst, dtype=float)
+    w = np.full(len(src), 1.0 / len(src)) if weights is None else np.asarray(weights, dtype=float) / np.sum(weights)
+    ms, md = w @ src, w @ dst
+    u, _, vt = np.linalg.svd(((src - ms) * w[:, None]).T @ (dst - md))
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    out = np.eye(4)
+    out[:3, :3] = r
+    out[:3, 3] = md - r @ ms
+    return out
+
+
 def rotation_error(r_desired: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Axis-angle vector (world frame) of R_d R^T, the rotation taking R to R_d.
 

@@ -151,3 +151,23 @@ def test_rotation_error_is_the_rotation_vector_of_rd_rt():
             axis /= np.linalg.norm(axis)
             rd = rotvec_to_matrix(angle * axis) @ r
             np.testing.assert_allclose(rotation_error(rd, r), angle * axis, atol=1e-6)
+
+
+def test_best_fit_transform_recovers_a_rigid_motion_and_honours_the_weights():
+    from scipy.spatial.transform import Rotation
+
+    from knowexec.transforms import best_fit_transform
+
+    rng = np.random.default_rng(3)
+    src = rng.normal(size=(6, 3))
+    t = np.eye(4)
+    t[:3, :3] = Rotation.from_rotvec([0.3, -0.5, 1.1]).as_matrix()
+    t[:3, 3] = (0.1, -0.2, 0.4)
+    dst = src @ t[:3, :3].T + t[:3, 3]
+    assert np.allclose(best_fit_transform(src, dst), t, atol=1e-12)
+    moved = dst.copy()
+    moved[0] += 5.0                                    # an outlier with (almost) no weight
+    w = np.array([1e-12, 1, 1, 1, 1, 1.0])
+    assert np.allclose(best_fit_transform(src, moved, w), t, atol=1e-9)
+    mirrored = src * np.array([1.0, 1.0, -1.0])        # no rotation maps a set onto its mirror image
+    assert np.linalg.det(best_fit_transform(src, mirrored)[:3, :3]) == pytest.approx(1.0)

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from knowexec.transforms import rpy_to_matrix
+from knowexec.transforms import best_fit_transform, rpy_to_matrix
 
 FINGERS: tuple[str, ...] = ("index", "middle", "thumb")
 
@@ -376,15 +376,7 @@ def hand_pose_for_contacts(model: HandModel, q: np.ndarray, contacts: np.ndarray
     tips = model.fingertip_positions(np.asarray(q, dtype=float))
     if tips.shape != (len(FINGERS), 3):
         raise HandModelError(f"q must be one configuration of shape ({len(model.joint_names)},)")
-    mu_t, mu_x = tips.mean(axis=0), target.mean(axis=0)
-    h = (tips - mu_t).T @ (target - mu_x)              # cross-covariance, source -> target
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    out = np.eye(4)
-    out[:3, :3] = r
-    out[:3, 3] = mu_x - r @ mu_t
-    return out
+    return best_fit_transform(tips, target)
 
 
 def squeeze_configuration(model: HandModel, q: np.ndarray, directions: np.ndarray, depth: float) -> np.ndarray:

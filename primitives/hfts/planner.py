@@ -56,6 +56,7 @@ from knowexec.primitives.hfts.graph import random_child, random_neighbour, rando
 from knowexec.primitives.hfts.hierarchy import BASE_PARTITIONS, BRANCHING, HFTS, HOP, LEAF_SIZE, build_hierarchy
 from knowexec.primitives.hfts.quality import DEFAULT_EDGES, DEFAULT_MU, fast_epsilon
 from knowexec.primitives.hfts.reachability import ReachabilityTable, contact_direction, contact_features_one
+from knowexec.transforms import best_fit_transform
 from knowexec.world.allegro import hand_pose_for_contacts
 
 #: Weight alpha of the residual in theta = Q - alpha R (eq. 15; R in metres, Q dimensionless).
@@ -168,20 +169,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
-def _fit_palm(src: np.ndarray, dst: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Weighted Kabsch: the rigid T minimising sum w |T src - dst|^2 (4x4)."""
-    w = weights / weights.sum()
-    ms, md = w @ src, w @ dst
-    hm = ((src - ms) * w[:, None]).T @ (dst - md)
-    u, _, vt = np.linalg.svd(hm)
-    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    out = np.eye(4)
-    out[:3, :3] = r
-    out[:3, 3] = md - r @ ms
-    return out
-
-
 def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals: np.ndarray,
                          iterations: int = 20, damping: float = 0.01, pad_length: float | None = None,
                          pad_weight: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
@@ -206,7 +193,7 @@ def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals:
     for _ in range(iterations):
         frames = hand_model.link_frames(q)                      # (3, 5, 4, 4): links 0-3, tip
         c, u = frames[:, 4, :3, 3], contact_direction(frames[:, 4])
-        pose = _fit_palm(np.vstack([c, c + pad_length * u]), dst, wts)
+        pose = best_fit_transform(np.vstack([c, c + pad_length * u]), dst, wts)
         tgt = (target - pose[:3, 3]) @ pose[:3, :3]             # into the palm frame
         pad = -normals @ pose[:3, :3]
         for f in range(3):
@@ -221,7 +208,7 @@ def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals:
             break
     frames = hand_model.link_frames(q)
     c, u = frames[:, 4, :3, 3], contact_direction(frames[:, 4])
-    pose = _fit_palm(np.vstack([c, c + pad_length * u]), dst, wts)
+    pose = best_fit_transform(np.vstack([c, c + pad_length * u]), dst, wts)
     tips = c @ pose[:3, :3].T + pose[:3, 3]
     return q, pose, float(np.max(np.linalg.norm(tips - target, axis=1)))
 
