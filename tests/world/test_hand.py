@@ -1,4 +1,4 @@
-"""The Allegro hand in DART (world/hand.py): model agreement, joint and palm control,
+"""The Allegro hand in DART (world/allegro_dart.py, world/hand.py): model agreement, joint and palm control,
 a cylinder grasped and lifted, no contacts far away, the scene and its trace."""
 from __future__ import annotations
 
@@ -6,13 +6,8 @@ import numpy as np
 import pytest
 
 from knowexec.world.allegro import allegro_model, hand_pose_for_contacts, squeeze_configuration
-from knowexec.world.hand import (
-    GraspTableParams,
-    GraspTableWorld,
-    HandWorldError,
-    bottle_cylinder,
-    hand_mass,
-)
+from knowexec.world.allegro_dart import HandWorldError, hand_mass
+from knowexec.world.hand import GraspTableParams, GraspTableWorld, bottle_cylinder
 from knowexec.world.interface import Command
 from knowexec.world.scenes import ROBOTS, build_scene
 
@@ -215,7 +210,7 @@ def test_a_hand_mounted_on_the_lwr_moves_with_its_flange(model):
     import dartpy as dart
 
     from knowexec.world.arm import ArmParams, LwrArm
-    from knowexec.world.hand import AllegroHand
+    from knowexec.world.allegro_dart import AllegroHand
 
     world = dart.simulation.World()
     world.setTimeStep(0.001)
@@ -240,7 +235,7 @@ def test_a_hand_mounted_on_the_lwr_moves_with_its_flange(model):
 
 
 def test_the_set_point_moves_at_the_joint_speed(model):
-    from knowexec.world.hand import HandParams
+    from knowexec.world.allegro_dart import HandParams
 
     world = _world(hand=HandParams(joint_speed=2.0))
     q0 = world.hand.q
