@@ -503,6 +503,8 @@ def _run(args: argparse.Namespace) -> int:
     ended = datetime.now(timezone.utc)
     episode = _record_episode(args, task.task, result, started, ended, folder)
     print(f"{task.task}: {result.status} — {result.reason}")
+    if result.outcome.get("text"):
+        print(f"  {result.outcome['text']}")
     print(f"  simulated {result.sim_time:.2f} s in {result.wall_time:.2f} s "
           f"({result.real_time_factor:.2g}x real time), {result.ticks} ticks")
     print(f"  run folder: {folder}")

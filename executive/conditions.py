@@ -491,6 +491,41 @@ def _object_raised(args: Args) -> Check:
     return _ObjectRaised(args["object"], float(args["height"]), args.ctx.where)
 
 
+class _ObjectDropped(Check):
+    """The object has left the hand: its frame moved more than ``distance`` relative to the palm
+    since the segment started (a slip that let go, or a fall)."""
+
+    def __init__(self, obj: str, distance: float, where: str):
+        self.obj, self.distance, self.where = obj, distance, where
+        self.start: np.ndarray | None = None    # the object's origin in the palm frame at the first tick
+        self.text = f"{obj} moved {distance:g} m in the hand"
+
+    def _moved(self, obs) -> float:
+        state = obs.objects.get(self.obj) if obs.objects else None
+        if state is None:
+            raise ConditionError(f"{self.where}: object_dropped watches {self.obj!r}, which this world does not report")
+        if obs.hand is None or obs.hand.palm_pose is None:
+            raise ConditionError(f"{self.where}: object_dropped watches the object in the hand, but this world "
+                                 "reports no palm pose")
+        palm = obs.hand.palm_pose
+        here = palm[:3, :3].T @ (state.pose[:3, 3] - palm[:3, 3])
+        if self.start is None:
+            self.start = here
+        return float(np.linalg.norm(here - self.start))
+
+    def __call__(self, obs, signals, command=None):
+        return self._moved(obs) > self.distance
+
+    def explain(self, obs, signals, command=None):
+        return f"{self.text}: moved {self._moved(obs) * 1e3:.1f} mm (limit {self.distance * 1e3:g} mm)"
+
+
+def _object_dropped(args: Args) -> Check:
+    if args.frame_pose("object") is None:
+        raise args.error("object must name an object of the task, not the world frame", "object")
+    return _ObjectDropped(args["object"], float(args["distance"]), args.ctx.where)
+
+
 _AXIS = choice("x", "y", "z", text="an axis: x, y or z")
 _FORCE_ARGS = (
     Arg("axis", choice("x", "y", "z", "norm", text="an axis: x, y, z or norm"), required=True),
@@ -534,6 +569,10 @@ BUILTIN: Mapping[str, ConditionKind] = MappingProxyType({k.name: k for k in (
                                     Arg("height", number("a positive height (m)", above=0), required=True)),
                   "The object's frame at least height (m) above where it was when the segment started "
                   "(a lift that took the object with it).", _object_raised),
+    ConditionKind("object_dropped", (Arg("object", name("an object name"), required=True),
+                                     Arg("distance", number("a positive distance (m)", above=0), default=0.02)),
+                  "The object moved more than distance (m) in the hand (relative to the palm) since the "
+                  "segment started: it slipped out or fell.", _object_dropped),
     ConditionKind("stable_below", (Arg("log_likelihood", number("a log-likelihood (a number)"), required=True),
                                    Arg("for", _DURATION, default=0.0)),
                   "The primitive's grasp-stability log-likelihood below log_likelihood, held for 'for' "

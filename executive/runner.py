@@ -78,6 +78,7 @@ class RunResult:
     trace: Trace | None = None
     world: Any = None
     perceived: dict[str, dict[str, float]] = field(default_factory=dict)   # last percept per object (area)
+    outcome: dict[str, Any] = field(default_factory=dict)   # the world's own account of the end (``outcome()``)
 
     @property
     def real_time_factor(self) -> float:
@@ -94,6 +95,7 @@ class RunResult:
             "real_time_factor": self.real_time_factor,
             "ticks": self.ticks,
             "perceived": self.perceived,
+            "outcome": self.outcome,
             "segments": [asdict(s) for s in self.segments],
         }
 
@@ -144,8 +146,9 @@ def run_task(task: TaskSpec, objects: dict[str, ObjectSpec], options: RunOptions
     cycles = max((s.cycle for s in run.outcomes), default=0)
     perceived = {name: {"area": float(state.area)} for name, state in (world.observe().objects or {}).items()
                  if state.area is not None}
+    outcome = world.outcome() if hasattr(world, "outcome") else {}    # optional in the World protocol
     return RunResult(task.task, status, reason, cycles, run.outcomes, world.t - t_task0, wall,
-                     trace.ticks, trace=trace, world=world, perceived=perceived)
+                     trace.ticks, trace=trace, world=world, perceived=perceived, outcome=outcome)
 
 
 def _check_objects(task: TaskSpec, objects: dict[str, ObjectSpec]) -> None:

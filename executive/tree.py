@@ -492,6 +492,9 @@ class SegmentLeaf(Node):
         self._append = run.trace.begin_segment(self._cycle, seg.id, self.columns, self.panels, self.path).rows.append
         self._trace_values = run.world.trace_values
         self._update, self._internals = self.primitive.update, self.primitive.internals
+        core = _innermost(self.primitive)
+        self._events = getattr(core, "events", None)             # optional: what the primitive decided
+        self._progress_text = getattr(core, "progress_text", None)   # optional: its own progress line
         self._progress_due = run.progress.due
         self._t_timeout = obs.t + self.timeout
         self._last_obs = obs
@@ -535,18 +538,31 @@ class SegmentLeaf(Node):
                 self.reason = guard.violation
                 return SAFETY_STOP
         self.signals = signals = self._internals()
+        if self._events is not None:
+            self._record_events(obs.t)
         self._append((obs.t, self._cycle, self.segment_id, *self._trace_values(obs, command), *signals.values()))
         tick.command = command
         if self._progress_due():
+            own = self._progress_text
             self.run.progress.show(
-                f"  t={obs.t - self.t0:6.2f} s  distance="
-                f"{_distance(obs.position, self.binding.attractor_position) * 1000:7.2f} mm"
-                f"  force={_norm(command.force):7.2f} N")
+                f"  t={obs.t - self.t0:6.2f} s  " + (own() if own is not None else
+                f"distance={_distance(obs.position, self.binding.attractor_position) * 1000:7.2f} mm"
+                f"  force={_norm(command.force):7.2f} N"))
         return RUNNING
+
+    def _record_events(self, t: float) -> None:
+        """The primitive's own events since the last tick (``events()``: (kind, message, data)
+        triples, e.g. an adaptation's decision) into ``events.jsonl``, tagged with the segment."""
+        for kind, message, data in self._events():
+            self.run.trace.event(t, kind, f"cycle {self._cycle}: segment {self.segment_id:g}: {message}",
+                                 cycle=self._cycle, segment=self.segment_id, path=self.path, **data)
+            self.run.progress.line(f"  {message}")
 
     def terminate(self, status: str) -> None:
         run, seg, b = self.run, self.segment, self.binding
         self.primitive.terminate(status)
+        if getattr(self, "_events", None) is not None:
+            self._record_events(self._last_obs.t)
         obs = self._last_obs
         run.outcomes.append(SegmentOutcome(
             self._cycle, seg.id, b.name, status, self.reason, self.t0, obs.t,
@@ -564,6 +580,13 @@ class SegmentLeaf(Node):
 
     def describe(self) -> str:
         return self.label
+
+
+def _innermost(primitive: Any) -> Any:
+    """The primitive itself inside the envelope's guard and a robot's relay (their ``inner``)."""
+    while hasattr(primitive, "inner"):
+        primitive = primitive.inner
+    return primitive
 
 
 def _distance(p: Any, q: Any) -> float:

@@ -78,6 +78,12 @@ class Primitive(Protocol):
     def terminate(self, status: str) -> None:
         """Called once when the segment ends (succeeded | failed | timed_out | preempted | ...)."""
 
+    # Optional: ``events() -> list[tuple[str, str, dict]]``, the (kind, message, data) of what the
+    # primitive decided since the last call (an adaptation's verdict, a stiffness change): the
+    # executive drains it after every tick and at the end into the run's events.jsonl.
+    # Optional: ``progress_text() -> str``, the primitive's own progress line (else the distance
+    # to the attractor and the commanded force).
+
 
 # ----------------------------------------------------------------------------- typed parameters
 

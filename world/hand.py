@@ -171,6 +171,30 @@ class ObjectBody:
 # ----------------------------------------------------------------------------- the world
 
 @dataclass(frozen=True)
+class Pour:
+    """Pepper poured into the object while it is held (the supported-weight test of Appendix D,
+    Table II, and Appendix E, Fig. 17): from ``start`` s on, ``rate`` kg/s, until ``limit`` kg
+    is in (the object's ``load`` counts), applied every ``every`` s."""
+
+    start: float = 0.0
+    rate: float = 0.005
+    limit: float = 0.5
+    every: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("start", "rate", "limit"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0.0):
+                raise HandWorldError(f"pour {name} must be a number >= 0, got {v!r}")
+        if not (np.isfinite(self.every) and self.every > 0.0):
+            raise HandWorldError(f"pour every must be > 0 s, got {self.every!r}")
+
+    def fill(self, t: float, load: float) -> float:
+        """The fill (kg) at time ``t`` s, having started from ``load`` kg."""
+        return min(max(self.limit, load), load + self.rate * max(0.0, t - self.start))
+
+
+@dataclass(frozen=True)
 class GraspTableParams:
     """The grasp table: one object on a table, the hand above it (world frame, SI).
 
@@ -194,6 +218,7 @@ class GraspTableParams:
     cloud: str = "surface"               # what perceive() sees of it: "surface" (the whole, even) or "camera" (one view)
     cloud_spacing: float = 0.004         # m between the cloud's points
     tactile: BioTacParams | None = None  # the fingertips' tactile model (None: the default at the hand's fingertip radius)
+    pour: Pour | None = None             # pepper poured in while the task runs (Table II / Fig. 17's test)
 
 
 def default_palm_pose(height: float = 0.25) -> np.ndarray:
@@ -272,6 +297,8 @@ class GraspTableWorld:
         if params.cloud not in CLOUDS:
             raise HandWorldError(f"GraspTableParams.cloud must be one of {', '.join(CLOUDS)}, got {params.cloud!r}")
         self._cloud: PointCloud | None = None
+        self._load = float(params.obj.fill_mass)
+        self._pour_every = 0 if params.pour is None else max(1, int(round(params.pour.every / self._dt)))
 
     def _add_table(self, dart: Any) -> None:
         p = self.params
@@ -308,6 +335,10 @@ class GraspTableWorld:
         self._tau = self.hand.before_step()
         self._world.step()
         self._n += 1
+        if self._pour_every and self._n % self._pour_every == 0:
+            fill = self.params.pour.fill(self.t, self._load)
+            if fill != self.object.fill_mass:
+                self.object.set_fill_mass(fill)
         self._read_contacts()
         if self._tactile.due(self.t):
             force, point = self._fingertip_frame_contacts()
@@ -431,6 +462,19 @@ class GraspTableWorld:
     def truth(self) -> dict[str, float]:
         """True state of the last step: palm, object position and mass, fingertip contacts and forces."""
         return dict(zip(TRUTH, self._truth_values()))
+
+    def outcome(self) -> dict[str, Any]:
+        """The object's weight now (empty + poured in) and whether the hand still holds it
+        (at least two fingertips on it and clear of the table): the supported-weight test's figure."""
+        touching = int(self._tip_contact.sum())
+        lifted = float(self.object.pose()[2, 3]) > self.params.table_z + 0.01
+        held = touching >= 2 and lifted
+        name, empty, fill = self.params.object_name, self.params.obj.mass, self.object.fill_mass
+        text = (f"{name}: {'held' if held else 'not held'} at {1e3 * (empty + fill):.1f} g "
+                f"({1e3 * empty:.1f} g empty + {1e3 * fill:.1f} g poured in); {touching} fingertip(s) on it, "
+                f"{'above' if lifted else 'on'} the table")
+        return {"object": name, "held": held, "mass_kg": empty + fill, "poured_kg": fill,
+                "fingertips_touching": touching, "lifted": lifted, "text": text}
 
     def trace_values(self, obs: Observation, command: Command) -> list[float]:
         q = obs.hand.q if obs.hand is not None else self.hand.q

@@ -178,3 +178,7 @@ class World(Protocol):
     def trace_values(self, obs: Observation, command: Command) -> list[float]: ...
 
     def hold_command(self, obs: Observation) -> Command: ...
+
+    # Optional: ``outcome() -> dict`` the world's own account of how a run left it (e.g. the
+    # grasp table: the held object's weight and whether it is still in the hand), with a
+    # one-line ``text``; the run's summary.json keeps it and ``knowexec run`` prints the text.

@@ -30,7 +30,7 @@ import numpy as np
 from .arm_slide import ArmSlideWorld
 from .dough import DoughParams
 from .dough_table import DoughTableParams, DoughTableWorld
-from .hand import GraspTableParams, GraspTableWorld, bottle_cylinder
+from .hand import GraspTableParams, GraspTableWorld, HandWorldError, Pour, bottle_cylinder
 from .objects import OBJECTS, GraspObject, MeshError, MeshWarning, UnknownObjectError, load_mesh_object
 from .objects import grasp_object as shipped_object
 from .kitchen import OVEN_POSE, KitchenParams, KitchenWorld
@@ -342,6 +342,26 @@ def _grasp_check(params: Mapping[str, Any]) -> None:
         raise SceneError(f"object {key!r}: expected a GraspObject, got {type(p).__name__}")
 
 
+#: ``initial_state`` keys of the grasp table's object: the pour (Pour's fields, SI).
+_POUR_KEYS = {"pour_start": "start", "pour_rate": "rate", "pour_limit": "limit"}
+
+
+def _grasp_state(state: Mapping[str, Mapping[str, float]], params: Mapping[str, Any]) -> dict[str, Any]:
+    """``initial_state: {OBJECT: {pour_rate: kg/s, pour_start: s, pour_limit: kg}}``: pepper poured
+    into the held object while the task runs (the supported-weight test)."""
+    out: dict[str, Any] = {}
+    for name, values in state.items():
+        if name not in params or not values or set(values) - set(_POUR_KEYS):
+            raise SceneError(f"initial_state of the grasp table may give the pour into {', '.join(params)} "
+                             "(pour_rate kg/s, pour_start s, pour_limit kg); got {name}: {dict(values or {})}",
+                             field="initial_state")
+        try:
+            out["pour"] = Pour(**{_POUR_KEYS[k]: float(v) for k, v in values.items()})
+        except (HandWorldError, TypeError, ValueError) as exc:
+            raise SceneError(f"initial_state {name}: {exc}", field="initial_state") from None
+    return out
+
+
 class _GraspTableMaker:
     """The grasp table from its one ``GraspObject``; options are ``GraspTableParams`` fields."""
 
@@ -369,7 +389,7 @@ SCENES: Mapping[str, Scene] = {s.name: s for s in (
           ("rigid",), {"lwr": _KitchenMaker()}, rigid_pose, lambda: {"oven": OVEN_POSE.copy()}),
     Scene("grasp_table", "a table with one rigid object to grasp (Chapter 3), the free-floating Allegro hand above",
           ("rigid",), {"allegro": _GraspTableMaker()}, placed_object, lambda: {"object": bottle_cylinder()},
-          _grasp_check),
+          _grasp_check, _grasp_state),
 )}
 
 

@@ -107,14 +107,25 @@ class ToyGo:
 
     def initialise(self, obs):
         self.error = self.v = 0.0
+        self.halfway, self._events = False, []
 
     def update(self, obs):
         self.error = self.goal - float(obs.position[0])
         self.v = self.gain * self.error
+        if not self.halfway and abs(self.error) < 0.5 * abs(self.goal):
+            self.halfway = True
+            self._events.append(("halfway", f"halfway to {self.goal:g} m", {"x": float(obs.position[0])}))
         return Command(velocity=np.array([self.v, 0.0, 0.0]))
 
     def internals(self):
         return {"error": self.error, "v_cmd": self.v}
+
+    def events(self):                 # optional: what the primitive decided, into events.jsonl
+        out, self._events = self._events, []
+        return out
+
+    def progress_text(self):          # optional: the primitive's own progress line
+        return f"error={self.error:+.3f} m"
 
     def terminate(self, status):
         pass

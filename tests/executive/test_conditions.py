@@ -215,3 +215,29 @@ def test_object_raised_from_where_it_was_at_the_first_tick():
     assert check(state, {})
     with pytest.raises(ConditionError, match="not an object of this task"):
         compile_condition(Condition("object_raised", {"object": "cup", "height": 0.04}), ctx())
+
+
+def _in_hand(palm_z: float, object_z: float):
+    """An observation of a palm at height palm_z holding the 'drawer' (any task object) at object_z."""
+    from knowexec.world.interface import HandState
+
+    state = obs()
+    palm = np.eye(4)
+    palm[2, 3] = palm_z
+    pose = DRAWER_POSE.copy()
+    pose[2, 3] = object_z
+    state.objects["drawer"] = ObjectState(pose=pose)
+    state.hand = HandState(q=np.zeros(12), dq=np.zeros(12), palm_pose=palm)
+    return state
+
+
+def test_object_dropped_is_a_move_relative_to_the_palm():
+    check = compile_condition(Condition("object_dropped", {"object": "drawer", "distance": 0.02}), ctx())
+    assert not check(_in_hand(0.30, 0.20), {})                    # the reference: 10 cm below the palm
+    assert not check(_in_hand(0.38, 0.28), {})                    # lifted together: not a drop
+    assert not check(_in_hand(0.38, 0.261), {})                   # slipped 19 mm
+    assert check(_in_hand(0.38, 0.259), {})                       # slipped 21 mm
+    assert "moved 21.0 mm" in check.explain(_in_hand(0.38, 0.259), {})
+    with pytest.raises(ConditionError, match="no palm pose"):
+        fresh = compile_condition(Condition("object_dropped", {"object": "drawer"}), ctx())
+        fresh(obs(), {})

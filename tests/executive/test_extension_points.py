@@ -45,6 +45,10 @@ def test_a_task_on_a_toy_world_primitive_and_condition_runs_through_the_cli(kb, 
     started = [e for e in events if e["kind"] == "segment_started"]
     assert [e["path"] for e in started] == ["plan/sequence[0]/go"]
     assert "within 0.01 m of beacon" in started[0]["stop"]
+    # the primitive's own event (its optional events()), once, tagged with its segment, before the end
+    (halfway,) = [e for e in events if e["kind"] == "halfway"]
+    assert halfway["segment"] == 1 and 0.2 < halfway["x"] < 0.3 and "halfway to 0.5 m" in halfway["message"]
+    assert events.index(halfway) < events.index(next(e for e in events if e["kind"] == "segment_ended"))
 
 
 def test_without_the_plugin_the_toy_vocabulary_is_refused_at_load(kb, capsys):
