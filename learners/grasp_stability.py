@@ -21,7 +21,9 @@ object-level impedance controller and the tactile reading S (57 = 3 fingertips x
   the seed's factor 1/2 kept; likely enough iff some f_i < 2) and GMR of K given (L, S)
   (eq. 6, ``learners.gmr.GMR``).
 * Files: the GMM in the LASA text layout (``knowledge.gmm.write_lasa_gmm``, exact doubles)
-  plus ``stability.json`` (normalisations, PCA, threshold).
+  plus ``stability.json`` (normalisations, PCA, threshold, and ``fall_loglik``: the
+  log-likelihood at which held objects start to fall, measured on negative trials by
+  ``executive.grasp_training``; None when not measured).
 
 A note on eq. 3: under a fitted component the squared Mahalanobis distance of its samples
 averages d = 14 (EM), so a sample's log-density is about ``log Lik_2sigma(i) + log pi_i - 5``;
@@ -90,6 +92,7 @@ class StabilityModel:
     x_norm: Normaliser                  # the (6 + n_pca) columns of X
     gmm: GaussianMixtureFile
     threshold: float | None = None
+    fall_loglik: float | None = None     # log p(X | Omega) at which held objects start to fall (the seed's -130)
 
     @property
     def n_pca(self) -> int:
@@ -384,7 +387,7 @@ def save(model: StabilityModel, directory: str | Path) -> Path:
             "tactile_mean": model.tactile_norm.mean.tolist(), "tactile_scale": model.tactile_norm.scale.tolist(),
             "pca_mean": model.pca_mean.tolist(), "pca_components": model.pca_components.tolist(),
             "x_mean": model.x_norm.mean.tolist(), "x_scale": model.x_norm.scale.tolist(),
-            "threshold": model.threshold}
+            "threshold": model.threshold, "fall_loglik": model.fall_loglik}
     (d / META_FILE).write_text(json.dumps(meta, indent=1))      # json writes repr: exact doubles
     return d
 
@@ -405,10 +408,10 @@ def load(directory: str | Path) -> StabilityModel:
     if gmm.dim != arr["x_mean"].shape[0] or arr["pca_components"].shape[0] + 6 != gmm.dim:
         raise StabilityError(f"{d}: the GMM has {gmm.dim} dimensions, stability.json describes "
                              f"{arr['x_mean'].shape[0]}; save the pair again")
-    te = meta.get("threshold")
+    te, fall = meta.get("threshold"), meta.get("fall_loglik")
     return StabilityModel(Normaliser(arr["tactile_mean"], arr["tactile_scale"]), arr["pca_mean"],
                           arr["pca_components"], Normaliser(arr["x_mean"], arr["x_scale"]), gmm,
-                          None if te is None else float(te))
+                          None if te is None else float(te), None if fall is None else float(fall))
 
 
 # ----------------------------------------------------------------------------- plot

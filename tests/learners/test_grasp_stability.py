@@ -161,10 +161,12 @@ def test_gmr_gives_the_stable_stiffness_back(fitted):
 
 
 def test_save_and_load_round_trip(fitted, tmp_path):
-    model = fitted[0]
+    import dataclasses
+
+    model = dataclasses.replace(fitted[0], fall_loglik=-123.25)
     back = gs.load(gs.save(model, tmp_path / "stability"))
     X = model.features(*synthetic_grasps(50, 50, seed=5)[:3])
-    assert back.threshold == model.threshold
+    assert back.threshold == model.threshold and back.fall_loglik == -123.25
     assert np.allclose(back.log_likelihood(X), model.log_likelihood(X), rtol=0, atol=1e-12)
     for name in ("pca_mean", "pca_components"):
         assert np.max(np.abs(getattr(back, name) - getattr(model, name))) <= 1e-12
