@@ -17,9 +17,11 @@ fingertip centres in any one frame (``normal`` in the same frame). The step is b
 desired position may lie off the object (Appendix E, Fig. 18); benchmarks/relocation.py
 presses each step back onto the object's cloud and counts the steps that left it.
 
-With alpha = 0.03 a step moves the fingertip by 6 % of the tangential part of
-``sum (L_i - L_i^c) (delta_if - 1/3) u_i``: about 0.4 mm for a 1 cm rest-length error, so five
-steps change L by a few per cent of the error (measured in benchmarks/relocation.py).
+With alpha = 0.03 a step moves the fingertip by 0.03 |v*|, |v| ~ 2 (2/3) |L - L^c|: well under
+a millimetre for a 1 cm rest-length error, so N_max = 5 steps change L by a few per cent of the
+error. Measured (benchmarks/relocation.py, six test objects, 1000 targets in a 0.02 m ball,
+each step pressed back onto the cloud's tangent plane): the mean |L - L^c| goes from 14.9 mm
+to 14.4-14.6 mm (15.5 mm on the spray bottle, where it gets worse); no step left the object.
 """
 from __future__ import annotations
 

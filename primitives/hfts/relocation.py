@@ -26,7 +26,7 @@ fingertip f_o, ``plan_relocation`` runs it for F1 and F2 and keeps the lower eq.
   tuple's three nodes (the fixed ones' ancestors at that level). Dividing theta* by w (line 11)
   makes a risky tuple (w -> 0.5) costlier, the intent of eq. 10.
 * **The flood fill** (lines 3-15): FIFO queue, started with the neighbours of phi_old (its
-  bottom-level group and its parent); a tuple is evaluated once (a tuple that lost against
+  bottom-level group and its parent; the fringe goes up to the root and down to the units); a tuple is evaluated once (a tuple that lost against
   phi* once loses against every later phi*, which only improves: skipping it changes nothing);
   a popped tuple is "explored". Lines 6-11 are evaluated lazily and exactly: the acceptance
   test needs |L - L*| / w < best first (cheap, no table lookup), and then the nearest table
@@ -38,18 +38,41 @@ fingertip f_o, ``plan_relocation`` runs it for F1 and F2 and keeps the lower eq.
   children not pruned by the R bound, the lowest theta*/w if all are), so the returned point is
   a fingertip unit on the cloud with its own normal. ``Relocation.descended`` counts the levels.
 
-``RelocationIndex`` (``relocation_index(h, radius)``) holds what does not change while a grasp
-is held: the levels flattened into global node arrays, the sphere centre of every node, the
-k-d tree of the units (for ``contact_node``). Build it once per HFTS and pass it as
-``index=``; without it every call builds one (measured below).
+``RelocationIndex`` (``relocation_index(h, radius)``, ~1 ms) holds what does not change while a
+grasp is held: the levels flattened into global node arrays, every node's fingertip centre,
+the k-d tree of the units (``contact_node``), and a memo of R per grasp: R of a candidate
+depends only on the fixed fingertips' contacts (not on L*), so calls for the same grasp reuse
+it (exact keys by default; ``reuse_within`` m lets contacts that moved less than that share a
+memo, R then being that of the memo's contacts). Build the index once per HFTS and pass it as
+``index=``; without it every call builds one and starts with an empty memo. The residual
+queries (a 9-D k-d tree over 10^6 entries, 50-300 us each) are nearly all of a call's time.
 
-Defaults, measured (benchmarks/relocation.py, the six test objects of Fig. 13, the 10^6 table,
-1000 targets in the 0.02 m ball per object):
+Defaults, measured (the six test objects of Fig. 13, their planned grasps, the 10^6 table, 200
+targets in the 0.02 m ball per object, /tmp sweep of benchmarks/relocation.py's path; mean
+|L - L*| (mm), mean and 95th percentile of R - R_o (mm)):
 
-* ``BETA`` = 0.5 (R in metres as ||L - L*||). RESULTS_BETA
-* ``EPS_R`` = 0.005 m. RESULTS_EPS
+    beta \ eps_R   0.002               0.005               0.01
+    0.0            12.03  0.16 / 1.69  11.35  1.00 / 4.82  11.19  1.39 / 6.44
+    0.5            12.25 -0.60 / 1.62  11.68 -0.05 / 4.18  11.48  0.16 / 5.89
+    1.0            12.74 -1.23 / 0.81  12.33 -0.94 / 2.73  12.22 -0.84 / 3.48
+    2.0            13.49 -1.75 / 0.45  13.39 -1.70 / 0.45  13.39 -1.70 / 0.45
 
-Speed: RESULTS_SPEED
+* ``BETA`` = 0.5 (R and |L - L*| both in metres): the relocated grasps are on average as
+  reachable as the planned ones (R - R_o = -0.05 mm) for 0.3 mm more residual than beta = 0,
+  which lets R grow by 1 mm on average; beta >= 1 buys reachability with 0.7-1.7 mm of residual.
+* ``EPS_R`` = 0.005 m: the fringe may not go more than 5 mm of R beyond the current grasp's
+  (R_o is 11-16 mm for the planned grasps; the planner's reach tolerance is 4 mm); 2 mm costs
+  0.6 mm of residual, 10 mm gains 0.2 mm and lets R grow by up to 6 mm.
+
+Measured (``.venv/bin/python benchmarks/relocation.py``, 1000 targets per object, 2 shared
+cores): mean residual |L - L*| 11.0-12.3 mm from 14.9 mm at the start (Appendix D's local
+exploration: 14.4-15.5 mm; the best any one fingertip unit gives F1 or F2, reachability
+ignored: 5.4-6.9 mm: Alg. 2 is a local search, the fringe rarely climbs because a parent's
+mean seldom beats its best child). One ``plan_relocation`` call (F1 then F2): 0.56-0.87 ms
+mean, 95th percentile 0.73-2.30 ms with the grasp's memo warm; 3.0-15.3 ms mean with an empty
+memo (contacts never seen, every R a k-d query); the seed's Fig. 23: 19.4-38.6 ms. Tuples
+explored: 17-41 per fingertip (the seed: 138-279); the printed Alg. 2, which generates every
+product-graph neighbour and lets eq. 20 prune it, would pop 2.9e3-2.9e5.
 """
 from __future__ import annotations
 
