@@ -51,7 +51,7 @@ Defaults, measured (the six test objects of Fig. 13, their planned grasps, the 1
 targets in the 0.02 m ball per object, /tmp sweep of benchmarks/relocation.py's path; mean
 |L - L*| (mm), mean and 95th percentile of R - R_o (mm)):
 
-    beta \ eps_R   0.002               0.005               0.01
+    beta | eps_R   0.002               0.005               0.01
     0.0            12.03  0.16 / 1.69  11.35  1.00 / 4.82  11.19  1.39 / 6.44
     0.5            12.25 -0.60 / 1.62  11.68 -0.05 / 4.18  11.48  0.16 / 5.89
     1.0            12.74 -1.23 / 0.81  12.33 -0.94 / 2.73  12.22 -0.84 / 3.48
