@@ -202,6 +202,32 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--execute", action="store_true", help="try the grasp in DART: collision free, holds when lifted")
     c.add_argument("--picture", type=Path, default=None, help="where the picture goes (default grasp_NAME.png)")
     c.add_argument("--no-picture", action="store_true", help="no picture")
+    c = gs.add_parser("train", parents=[common], help="record the grasp-stability data in simulation and fit the "
+                      "estimator (Appendix D, Section IV)",
+                      description="Sweeps the training objects (cola_can, food_box, box, cup) at Table I's weights: "
+                                  "positive trials at the minimal stiffness found by simulation, K ramped to 125 % "
+                                  "with 10 % noise, rest lengths varied; negative trials with K cut or pepper "
+                                  "added; labels from the simulation (slip, drop). Then the seed's split, PCA 57 -> 8, "
+                                  "the GMM with m by BIC, te from the ROC; writes DIR/dataset.npz, "
+                                  "DIR/grasp_stability/ (gmm.txt, stability.json), DIR/roc.png and prints a report.")
+    c.add_argument("--config", choices=("small", "shipped", "seed"), default="shipped",
+                   help="the sweep to start from: small (seconds, one object), shipped (the shipped model's, "
+                        "~15 min on 2 cores, the default) or seed (the seed's 4 x 5 x 5 x 25 s)")
+    c.add_argument("--trials", type=int, default=None, help="positive trials per object weight")
+    c.add_argument("--duration", type=float, default=None, help="seconds recorded per positive trial")
+    c.add_argument("--negatives", type=int, default=None, help="negative trials per object weight")
+    c.add_argument("--negative-duration", type=float, default=None, help="at most this many seconds per negative trial")
+    c.add_argument("--objects", nargs="+", default=None, help="training objects (default all four)")
+    c.add_argument("--workers", type=int, default=None, help="local processes (default: up to 2)")
+    c.add_argument("--dask", default=None, metavar="ADDR", help="run the trials on the Dask scheduler at ADDR")
+    c.add_argument("--seed", type=_seed, default=0, help="the sweep's seed (every trial's comes from it) and the split's")
+    c.add_argument("--table-size", type=int, default=None, help="reachability table for planning the grasps")
+    c.add_argument("--dataset", type=Path, default=None, help="fit on this dataset.npz instead of sweeping")
+    c.add_argument("--max-fit", type=int, default=20000, help="fit the GMM to at most this many samples (random)")
+    c.add_argument("--bounds", choices=("eq3", "all"), default="eq3",
+                   help="te among eq. 3's [a, b] (default) or any log-likelihood")
+    c.add_argument("--out", type=Path, default=Path("grasp_training"), help="output folder (default grasp_training)")
+    c.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
 
@@ -287,7 +313,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "learn":
         return _learn(args)
     if args.command == "grasp":
-        return _grasp_plan(args)
+        return _grasp_train(args) if args.grasp_command == "train" else _grasp_plan(args)
     writes = args.kb_command in _KB_WRITES or getattr(args, "update", False)
     kb = _open_kb(args, lock_wait=LOCK_WAIT_WRITE if writes else LOCK_WAIT_READ)
     try:
@@ -611,6 +637,52 @@ def _grasp_plan(args: argparse.Namespace) -> int:
     if report.picture is not None:
         print(f"wrote {report.picture}")
     return EXIT_OK if report.found.usable else EXIT_TASK_FAILED
+
+
+def _grasp_train(args: argparse.Namespace) -> int:
+    from knowexec.executive import grasp_training as gt
+    from knowexec.learners import grasp_stability as gs
+
+    for flag in ("trials", "negatives", "workers", "table_size", "max_fit"):
+        value = getattr(args, flag)
+        if value is not None and value < (0 if flag in ("trials", "negatives") else 1):
+            print(f"knowexec: error: --{flag.replace('_', '-')} must be at least "
+                  f"{0 if flag in ('trials', 'negatives') else 1}, got {value}", file=sys.stderr)
+            return EXIT_USAGE
+    for flag in ("duration", "negative_duration"):
+        value = getattr(args, flag)
+        if value is not None and not value > 0:
+            print(f"knowexec: error: --{flag.replace('_', '-')} must be > 0 s, got {value}", file=sys.stderr)
+            return EXIT_USAGE
+    say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    out = args.out
+    if args.dataset is not None:
+        data = gt.Dataset.load(args.dataset)
+    else:
+        preset = {"small": gt.small_config, "shipped": gt.shipped_config, "seed": gt.seed_config}[args.config]
+        config = gt.with_overrides(preset(args.seed), trials=args.trials, duration=args.duration,
+                                   negatives=args.negatives, negative_duration=args.negative_duration,
+                                   table_size=args.table_size)
+        if args.objects is not None:
+            config = gt.with_objects(config, tuple(args.objects))
+        data = gt.sweep(config, workers=args.workers, dask=args.dask, progress=say,
+                        cache_dir=gt.default_cache_dir())
+        print(f"wrote {data.save(out / 'dataset.npz')}")
+    try:
+        result = gt.train_stability(data, seed=args.seed, bounds=args.bounds, max_fit=args.max_fit)
+    except gs.StabilityError as exc:
+        print(f"knowexec: error: fitting the estimator: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    model_dir = gs.save(result.model, out / "grasp_stability")
+    print(f"wrote {model_dir}")
+    from knowexec.learners.grasp_stability import plot_roc
+    c = result.choice
+    roc = plot_roc(out / "roc.png", {"GMM (test data)": result.roc}, chosen={"te": (c.fpr, c.tpr)},
+                   title=f"ROC of the stability estimator (m = {result.m})")
+    print(f"wrote {roc}")
+    for line in gt.report_lines(data, result):
+        print(line)
+    return EXIT_OK
 
 
 def _demo_record(args: argparse.Namespace) -> int:

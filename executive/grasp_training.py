@@ -17,8 +17,8 @@ rest lengths vary), then 25 s are recorded at 100 Hz while the grasp stiffness r
    and read; while recording the rest lengths walk slowly (an Ornstein-Uhlenbeck process, 4 %
    of L, 2 s correlation time, ``set_rest_length``: the adjustments within a trial) and K follows
    the trial's schedule (``stiffness_schedule``);
-3. **labels from the simulation** (``slip_labels``, the rule is there): 1 until the object slips
-   or drops, 0 from then on;
+3. **labels from the simulation** (``slip_labels``, the rule is there): 0 while the object slides
+   over the fingertips and from a drop (or a slip of 1 cm, a tilt) on, else 1;
 4. **negatives**: the object lifted at the minimal K, then at the recording's start K falls to a
    fraction of it (``negative="stiffness"``), or pepper is poured until the object weighs well
    above Table I's heaviest (``negative="weight"``); the trial ends 0.1 s after a drop;
@@ -32,8 +32,14 @@ rest lengths vary), then 25 s are recorded at 100 Hz while the grasp stiffness r
    trial's seed from the sweep's seed, its object, weight and index, so the sweep's result does
    not depend on the workers.
 
-Measured (2 cores shared with other work): a DART step with the controller and the recording
-costs ~2.5-3 ms of wall time per 1 ms simulated; a trial has 1.3 s of set-up before recording.
+Measured (2 cores shared with other work; ``knowexec grasp train --config shipped --seed 0``):
+the minimal stiffnesses 10-71 N/m (Table I's weights; ~4 min to find, then cached); 80 trials
+(40 positive of 5 s, 40 negative) in 497 s on 2 workers, 1.6 s of wall time per simulated second
+(a trial has 1.3 s of set-up before recording); 22,886 samples, 1,363 unstable; 4 of 40 positive
+trials slid for a while, 38 of 40 negative trials slipped (0.1-0.5 s after the change) and
+dropped. On the seed's split the GMM (m = 16 by BIC) has TPR 21 % / FPR 16 % (te over all
+log-likelihoods; eq. 3's [a, b] = [16.5, 25.5] admits no useful te); in 5-fold cross-validation
+on the training weights TPR 99 % at FPR 5 %: the held-out cup (its own planned grasp) scores 0.
 """
 from __future__ import annotations
 
@@ -60,7 +66,7 @@ LIFT_STEPS = 500             # s * 1000 the lift is given
 SETTLE_STEPS = 500           # after the lift, before recording
 NOMINAL_REST_FRACTION = 0.5  # L_i = 0.5 |dp_i| (Appendix C, Section V-B): minimal_stiffness's
 #: The slip rule (``slip_labels``).
-SLIP_DISTANCE = 0.004        # m a fingertip centre may move over the object's surface (object frame)
+SLIP_DISTANCE = 0.010        # m a fingertip centre may move over the object's surface (object frame)
 SLIP_SPEED = 0.005           # m/s, the same displacement's rate over SLIP_WINDOW
 SLIP_WINDOW = 20             # samples (0.2 s)
 TILT = math.radians(8.0)     # the object's rotation in the palm frame
@@ -70,7 +76,7 @@ DROP_TAIL = 10               # samples recorded after a drop (0.1 s), then the t
 #: minimal_stiffness's grid (N/m): 10 x 1.15^k, k = 0..22 (10 .. 216).
 K_GRID = tuple(float(10.0 * 1.15 ** k) for k in range(23))
 PROBE_SECONDS = 1.0
-CACHE_VERSION = 2            # bump when the procedure or the rule changes: old cached minima are not reused
+CACHE_VERSION = 3            # bump when the procedure or the rule changes: old cached minima are not reused
 
 KINDS = ("positive", "negative")
 NEGATIVES = ("stiffness", "weight")
@@ -264,14 +270,17 @@ def slip_labels(tips_in_object: np.ndarray, object_in_palm: np.ndarray, contact_
     fingertip had been off the object for ``CONTACT_LOST_STEPS`` consecutive steps. The rule:
     sample i is stable (1) unless, by sample i,
 
-    * **slip**: some fingertip centre moved over the object more than ``SLIP_DISTANCE`` (4 mm)
-      from where it was at the recording's start, or more than ``SLIP_SPEED`` x 0.2 s (1 mm)
-      within the last 0.2 s (5 mm/s: sliding or rolling off); or the object turned more than
-      ``TILT`` (8 deg) in the palm's frame, or sank ``DROP_FALL`` (2 cm) in it;
-    * **drop**: a fingertip lost the object (off it 10 ms on end);
+    * **sliding** (while it lasts): some fingertip centre moved over the object more than
+      ``SLIP_SPEED`` x 0.2 s (1 mm) within the last 0.2 s (5 mm/s: sliding or rolling);
+    * **gone** (from then to the end: the grasp that was held is not there any more): some
+      fingertip centre moved over the object more than ``SLIP_DISTANCE`` (1 cm) from where it
+      was at the recording's start, the object turned more than ``TILT`` (8 deg) or sank
+      ``DROP_FALL`` (2 cm) in the palm's frame, or a fingertip lost it (off it 10 ms on end: a
+      drop).
 
-    and once unstable, unstable to the end (the grasp that was held is gone). Returns the labels,
-    the first unstable sample (None) and the reason."""
+    A creep that stops is stable again (the first sweeps latched every slip: 13 of 40 positive
+    trials then ended in long runs of "unstable" samples of a grasp that held). Returns the
+    labels, the first unstable sample (None) and its reason."""
     n = tips_in_object.shape[0]
     moved = np.linalg.norm(tips_in_object - tips_in_object[:1], axis=2).max(axis=1)
     lag = np.minimum(np.arange(n), SLIP_WINDOW)
@@ -280,17 +289,18 @@ def slip_labels(tips_in_object: np.ndarray, object_in_palm: np.ndarray, contact_
     rel = np.einsum("ji,njk->nik", r0, object_in_palm[:, :3, :3])
     angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
     sink = np.linalg.norm(object_in_palm[:, :3, 3] - object_in_palm[:1, :3, 3], axis=1)
-    causes = (("contact lost", contact_lost), ("slid", moved > SLIP_DISTANCE),
-              ("sliding", recent > SLIP_SPEED * SLIP_WINDOW * SAMPLE_STEPS * DT), ("tilted", angle > TILT),
-              ("fell", sink > DROP_FALL))
+    sliding = recent > SLIP_SPEED * SLIP_WINDOW * SAMPLE_STEPS * DT
+    lasting = (("contact lost", contact_lost), ("slid", moved > SLIP_DISTANCE), ("tilted", angle > TILT),
+               ("fell", sink > DROP_FALL))
+    gone = np.zeros(n, dtype=bool)
     first, reason = None, ""
-    for name, bad in causes:
+    for name, bad in (("sliding", sliding), *lasting):
         idx = np.flatnonzero(bad)
         if idx.size and (first is None or idx[0] < first):
             first, reason = int(idx[0]), name
-    labels = np.ones(n, dtype=np.int8)
-    if first is not None:
-        labels[first:] = 0
+        if name != "sliding" and idx.size:
+            gone[idx[0]:] = True
+    labels = (~(sliding | gone)).astype(np.int8)
     return labels, first, reason
 
 
@@ -439,7 +449,9 @@ class SweepConfig:
     for all instead of the minimal one found by simulation (tests). The per-trial draws: rest
     fractions uniform in ``rest_fraction``, the negative's stiffness fraction uniform in
     ``stiffness_fraction``, its final weight the object's heaviest Table I weight times a
-    uniform draw in ``overweight``."""
+    uniform draw in ``overweight``. The rest fractions stay below minimal_stiffness's 0.5 (a
+    tighter grasp than the one the minimum was found on: at 0.4-0.55 the looser trials slipped
+    or were not lifted at the minimum) and the walk's 4 % keeps them there mostly."""
 
     objects: tuple[str, ...] = ("cola_can", "food_box", "box", "cup")
     weights: tuple[tuple[float, ...], ...] | None = None      # per object; None: Table I
@@ -451,8 +463,8 @@ class SweepConfig:
     grasp_seed: int = 0
     table_size: int = 20_000
     stiffness: float | None = None
-    rest_fraction: tuple[float, float] = (0.4, 0.55)
-    stiffness_fraction: tuple[float, float] = (0.1, 0.5)
+    rest_fraction: tuple[float, float] = (0.35, 0.46)
+    stiffness_fraction: tuple[float, float] = (0.05, 0.35)
     overweight: tuple[float, float] = (1.8, 3.0)
 
     def __post_init__(self) -> None:
@@ -486,14 +498,16 @@ def small_config(seed: int = 0) -> SweepConfig:
 
 def seed_config(seed: int = 0) -> SweepConfig:
     """The seed's sweep: 4 objects x 5 weights x 5 trials x 25 s = 250,000 positive samples;
-    2 negative trials per weight of at most 8 s (about the seed's 37,500 negatives)."""
-    return SweepConfig(trials=5, duration=25.0, negatives=2, negative_duration=8.0, seed=seed)
+    50 negative trials per weight (a negative trial gave 36 unstable samples on average in the
+    shipped sweep, so ~36,000, the seed's 37,500). Not run: at the shipped sweep's rate (1.6 s
+    of wall time per simulated second on 2 workers) about 2 hours on 2 cores."""
+    return SweepConfig(trials=5, duration=25.0, negatives=50, negative_duration=8.0, seed=seed)
 
 
 def shipped_config(seed: int = 0) -> SweepConfig:
-    """The shipped model's sweep: all 4 objects x 5 weights, 2 trials of 6 s and 2 negatives
-    of at most 4 s per weight (~14 min on 2 cores)."""
-    return SweepConfig(trials=2, duration=6.0, negatives=2, negative_duration=4.0, seed=seed)
+    """The shipped model's sweep: all 4 objects x 5 weights, 2 trials of 5 s and 2 negatives
+    of at most 3 s per weight (~15 min on 2 shared cores, the minimal stiffnesses cached)."""
+    return SweepConfig(trials=2, duration=5.0, negatives=2, negative_duration=3.0, seed=seed)
 
 
 def trial_seed(sweep_seed: int, obj: int, weight: int, kind: int, index: int) -> int:
@@ -717,6 +731,11 @@ def config_from_dict(d: Mapping[str, Any]) -> SweepConfig:
     return SweepConfig(**kw)
 
 
+def with_objects(config: SweepConfig, objects: tuple[str, ...]) -> SweepConfig:
+    """``config`` on other objects, at their Table I weights."""
+    return replace(config, objects=objects, weights=None)
+
+
 def with_overrides(config: SweepConfig, **changes: Any) -> SweepConfig:
     """``config`` with the non-None ``changes``."""
     return replace(config, **{k: v for k, v in changes.items() if v is not None})
@@ -783,6 +802,8 @@ class TrainingResult:
     negatives: dict               # shares of the test's unstable samples: misclassified, stiffness, exploration
     fall_loglik: float | None
     n_fit: int                    # training samples the GMM was fitted to (a random subset if capped)
+    roc: Any                      # the test data's whole ROC (every log-likelihood a threshold)
+    test_loglik: np.ndarray       # log p(X | Omega) of the split's test samples
     seconds: float
 
 
@@ -841,4 +862,45 @@ def train_stability(data: Dataset, *, seed: int = 0, max_components: int = 16, b
     fall = fall_log_likelihood(model, data)
     model = replace(model, fall_loglik=fall)
     return TrainingResult(model, choice, split, model.gmm.n_components, shares, fall, int(fit.size),
-                          time.perf_counter() - t0)
+                          gs.roc_curve_points(ll, y), ll, time.perf_counter() - t0)
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100.0 * x:.2f} %"
+
+
+def report_lines(data: Dataset, result: TrainingResult) -> list[str]:
+    """The printed report of ``knowexec grasp train`` (markdown tables)."""
+    pos = data.trial_kind == "positive"
+    slipped = np.isfinite(data.trial_slip)
+    kmin = data.info.get("minimal_stiffness", {})
+    out = [f"dataset: {data.trial_kind.size} trials ({int(pos.sum())} positive, {int((~pos).sum())} negative), "
+           f"{data.n} samples: {int(data.labels.sum())} stable, {int((data.labels == 0).sum())} unstable; "
+           f"{int((pos & slipped).sum())} positive trial(s) slipped, {int((~pos & slipped).sum())} of "
+           f"{int((~pos).sum())} negative trials did",
+           "minimal stiffness (N/m): " + ", ".join(f"{k.split('@')[0]} {float(k.split('@')[1]) * 1e3:.0f} g "
+                                                    f"{'-' if v is None else f'{v:.0f}'}" for k, v in kmin.items())]
+    sp = result.split
+    y = data.labels[sp.test]
+    out.append("split: test weights " + "; ".join(f"{o} {', '.join(f'{w * 1e3:.0f}' for w in ws)} g"
+                                                  for o, ws in sp.test_weights.items())
+               + f"; train {sp.train.size} stable samples (GMM fitted to {result.n_fit}), test "
+               f"{int((y == 1).sum())} stable + {int((y == 0).sum())} unstable")
+    from knowexec.learners.grasp_stability import likelihood_bounds
+
+    c = result.choice
+    a, b = likelihood_bounds(result.model)
+    within = "within eq. 3's [a, b]" if c.bounds == (a, b) else "over every test log-likelihood"
+    out += [f"GMM: m = {result.m} by BIC; eq. 3's [a, b] = [{a:.1f}, {b:.1f}] (seed [-708.4, -35.30]); "
+            f"te = {c.threshold:.2f} ({c.rule}, {within})", "",
+            "| | TPR | FPR |", "|---|---|---|",
+            f"| GMM (here) | {_pct(c.tpr)} | {_pct(c.fpr)} |",
+            f"| GMM (seed) | {_pct(SEED_RESULTS['gmm_tpr'])} | {_pct(SEED_RESULTS['gmm_fpr'])} |", "",
+            "| negatives | misclassified stable | stiffness adaptation | exploration |", "|---|---|---|---|",
+            f"| here | {_pct(result.negatives['misclassified'])} | {_pct(result.negatives['stiffness'])} | "
+            f"{_pct(result.negatives['exploration'])} |",
+            f"| seed | {_pct(SEED_RESULTS['misclassified'])} | {_pct(SEED_RESULTS['stiffness'])} | "
+            f"{_pct(SEED_RESULTS['exploration'])} |", "",
+            "fall_loglik (median log-likelihood at a negative trial's slip): "
+            + ("-" if result.fall_loglik is None else f"{result.fall_loglik:.1f}") + " (seed: about -130)"]
+    return out

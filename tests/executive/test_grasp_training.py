@@ -95,13 +95,19 @@ def test_the_slip_rule_on_numbers_made_by_hand():
     creep[30:, 2, 0] = 0.0003 * np.arange(1, n - 29)
     labels, first, reason = slip_labels(creep, poses, lost)
     assert (first, reason) == (33, "sliding") and labels[:33].all() and not labels[33:].any()
-    # a drift of 2 mm/s is neither; at 4 mm/s (0.8 mm in 0.2 s) it has slid 4 mm by sample 101
-    long = np.zeros((150, 3, 3))
-    long[:, 0, 1] = 0.00002 * np.arange(150)
-    assert slip_labels(long, np.tile(np.eye(4), (150, 1, 1)), np.zeros(150, bool))[1] is None
-    long[:, 0, 1] = 0.00004 * np.arange(150)
-    assert slip_labels(long, np.tile(np.eye(4), (150, 1, 1)), np.zeros(150, bool))[1:] == (101, "slid")
-    assert 0.00004 * 101 > SLIP_DISTANCE >= 0.00004 * 100
+    # a creep that stops is stable again: 0.3 mm a sample for 10 samples from 30, then still
+    stops = tips.copy()
+    stops[30:, 2, 0] = 0.0003 * np.minimum(np.arange(1, n - 29), 10)
+    labels = slip_labels(stops, poses, lost)[0]
+    assert labels[:33].all() and not labels[33:40 + 20].any() and labels[40 + 21:].all()
+    # a drift of 2 mm/s is neither; at 4 mm/s (0.8 mm in 0.2 s) it has gone 1 cm by sample 251
+    long = np.zeros((300, 3, 3))
+    long[:, 0, 1] = 0.00002 * np.arange(300)
+    assert slip_labels(long, np.tile(np.eye(4), (300, 1, 1)), np.zeros(300, bool))[1] is None
+    long[:, 0, 1] = 0.00004 * np.arange(300)
+    labels, first, reason = slip_labels(long, np.tile(np.eye(4), (300, 1, 1)), np.zeros(300, bool))
+    assert (first, reason) == (251, "slid") and labels[:251].all() and not labels[251:].any()
+    assert 0.00004 * 251 > SLIP_DISTANCE >= 0.00004 * 250
     # contact lost at sample 10: unstable from there, even if it came back
     gone = lost.copy()
     gone[10:12] = True
@@ -156,3 +162,30 @@ def test_the_dataset_round_trips(sweeps, tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"not a dataset")
     with pytest.raises(TrainingError, match="bad.npz"):
         Dataset.load(tmp_path / "bad.npz")
+
+
+def test_the_seed_split_holds_out_one_weight_of_three_objects_the_cup_and_every_unstable_sample():
+    from knowexec.executive.grasp_training import seed_split
+
+    objects = ["cola_can", "food_box", "box", "cup"]
+    rows = [(o, w, kind) for o in objects for w in (0.01, 0.02, 0.03) for kind in ("positive", "negative")]
+    per = 4                                                   # samples a trial; a negative's last two unstable
+    labels = np.tile([1, 1, 0, 0], len(rows)).astype(np.int8)
+    labels[[i * per + j for i, r in enumerate(rows) if r[2] == "positive" for j in (2, 3)]] = 1
+    labels[2] = 0                                             # one slip in a positive trial (cola_can 10 g)
+    n = len(rows) * per
+    data = Dataset(K=np.zeros((n, 3)), L=np.zeros((n, 3)), S=np.zeros((n, 57)), labels=labels,
+                   trial=np.repeat(np.arange(len(rows)), per), t=np.tile(np.arange(per) * 0.01, len(rows)),
+                   trial_object=np.array([r[0] for r in rows]), trial_weight=np.array([r[1] for r in rows]),
+                   trial_kind=np.array([r[2] for r in rows]), trial_negative=np.array(["" if r[2] == "positive"
+                                                                                          else "weight" for r in rows]),
+                   trial_seed=np.arange(len(rows)), trial_stiffness=np.ones((len(rows), 3)),
+                   trial_slip=np.full(len(rows), np.nan), trial_reason=np.array([""] * len(rows)))
+    split = seed_split(data, seed=1)
+    assert split.test_weights["cup"] == [0.01, 0.02, 0.03]
+    assert all(len(split.test_weights[o]) == 1 for o in objects[:3])
+    obj, w, kind = data.sample_object(), data.sample_weight(), data.sample_kind()
+    held_out = np.array([w[i] in split.test_weights[obj[i]] for i in range(n)])
+    assert set(split.train) == set(np.flatnonzero((labels == 1) & (kind == "positive") & ~held_out))
+    assert set(split.test) == set(np.flatnonzero(((labels == 1) & (kind == "positive") & held_out) | (labels == 0)))
+    assert seed_split(data, seed=1).test_weights == split.test_weights          # the same seed, the same split
