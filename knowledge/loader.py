@@ -46,7 +46,7 @@ from .yamlfile import bad_character, fmt_path, read_docs
 SCHEMA_DIR = Path(__file__).with_name("schemas")
 
 #: Model types whose ``.gmm``/``.txt`` files are read as LASA-layout GMMs while loading.
-GMM_MODELTYPES = ("CDS", "GMR")
+GMM_MODELTYPES = ("CDS", "GMR", "grasp_stability")   # their .txt/.gmm files are LASA-layout GMMs
 GMM_SUFFIXES = (".gmm", ".txt")
 
 #: Object fields allowed per kind, beyond ``object`` and ``kind``. Fields that ObjectSpec has

@@ -7,6 +7,7 @@ from knowexec.primitives.adaptive_force import CloseDrawer, OpenDrawer
 from knowexec.primitives.base import Primitive
 from knowexec.primitives.ds_motion import CDSMotion
 from knowexec.primitives.grasp import HandMove, HFTSGrasp
+from knowexec.primitives.grasp_adaptation import GraspHold
 from knowexec.primitives.object_impedance import ObjectImpedance
 
 PRIMITIVES: dict[str, type] = {
@@ -16,6 +17,7 @@ PRIMITIVES: dict[str, type] = {
     HFTSGrasp.name: HFTSGrasp,
     HandMove.name: HandMove,
     ObjectImpedance.name: ObjectImpedance,
+    GraspHold.name: GraspHold,
 }
 
 
