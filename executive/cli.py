@@ -222,10 +222,14 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--dask", default=None, metavar="ADDR", help="run the trials on the Dask scheduler at ADDR")
     c.add_argument("--seed", type=_seed, default=0, help="the sweep's seed (every trial's comes from it) and the split's")
     c.add_argument("--table-size", type=int, default=None, help="reachability table for planning the grasps")
-    c.add_argument("--dataset", type=Path, default=None, help="fit on this dataset.npz instead of sweeping")
+    c.add_argument("--dataset", type=Path, nargs="+", default=None,
+                   help="fit on these dataset.npz (joined) instead of sweeping")
     c.add_argument("--max-fit", type=int, default=20000, help="fit the GMM to at most this many samples (random)")
     c.add_argument("--bounds", choices=("eq3", "all"), default="eq3",
                    help="te among eq. 3's [a, b] (default) or any log-likelihood")
+    c.add_argument("--fit-on", choices=("split", "all"), default="split",
+                   help="fit the GMM on the seed's training split (default) or on every stable sample "
+                        "(the model to use on other objects; its ROC is then optimistic)")
     c.add_argument("--out", type=Path, default=Path("grasp_training"), help="output folder (default grasp_training)")
     c.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
@@ -657,7 +661,7 @@ def _grasp_train(args: argparse.Namespace) -> int:
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     out = args.out
     if args.dataset is not None:
-        data = gt.Dataset.load(args.dataset)
+        data = gt.Dataset.concatenate([gt.Dataset.load(p) for p in args.dataset])
     else:
         preset = {"small": gt.small_config, "shipped": gt.shipped_config, "seed": gt.seed_config}[args.config]
         config = gt.with_overrides(preset(args.seed), trials=args.trials, duration=args.duration,
@@ -669,7 +673,8 @@ def _grasp_train(args: argparse.Namespace) -> int:
                         cache_dir=gt.default_cache_dir())
         print(f"wrote {data.save(out / 'dataset.npz')}")
     try:
-        result = gt.train_stability(data, seed=args.seed, bounds=args.bounds, max_fit=args.max_fit)
+        result = gt.train_stability(data, seed=args.seed, bounds=args.bounds, max_fit=args.max_fit,
+                                    fit_on=args.fit_on)
     except gs.StabilityError as exc:
         print(f"knowexec: error: fitting the estimator: {exc}", file=sys.stderr)
         return EXIT_USAGE

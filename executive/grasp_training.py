@@ -78,6 +78,8 @@ K_GRID = tuple(float(10.0 * 1.15 ** k) for k in range(23))
 PROBE_SECONDS = 1.0
 CACHE_VERSION = 3            # bump when the procedure or the rule changes: old cached minima are not reused
 
+#: kg of pepper the sweep puts in an object Table I does not list (with its empty mass: its weights).
+OTHER_FILLS = (0.0, 0.02, 0.04, 0.07, 0.1)
 KINDS = ("positive", "negative")
 NEGATIVES = ("stiffness", "weight")
 
@@ -468,12 +470,12 @@ class SweepConfig:
     overweight: tuple[float, float] = (1.8, 3.0)
 
     def __post_init__(self) -> None:
-        from knowexec.world.objects import TRAINING_WEIGHTS
+        from knowexec.world.objects import OBJECTS
 
         for o in self.objects:
-            if o not in TRAINING_WEIGHTS:
-                raise TrainingError(f"SweepConfig.objects: {o!r} is no training object; use some of "
-                                    f"{', '.join(TRAINING_WEIGHTS)}")
+            if o not in OBJECTS:
+                raise TrainingError(f"SweepConfig.objects: {o!r} is no shipped object; use some of "
+                                    f"{', '.join(OBJECTS)}")
         if self.weights is not None and len(self.weights) != len(self.objects):
             raise TrainingError("SweepConfig.weights needs one tuple of weights (kg) per object")
         if self.trials < 0 or self.negatives < 0 or self.trials + self.negatives == 0:
@@ -482,10 +484,13 @@ class SweepConfig:
             raise TrainingError("SweepConfig.duration and negative_duration must be > 0 s")
 
     def object_weights(self) -> dict[str, tuple[float, ...]]:
-        from knowexec.world.objects import TRAINING_WEIGHTS
+        """Per object its weights (kg): Table I's for the training objects; for the others (the
+        test objects of Appendix E, Fig. 13) their empty mass plus ``OTHER_FILLS``."""
+        from knowexec.world.objects import TRAINING_WEIGHTS, grasp_object
 
         if self.weights is None:
-            return {o: tuple(TRAINING_WEIGHTS[o]) for o in self.objects}
+            return {o: tuple(TRAINING_WEIGHTS[o]) if o in TRAINING_WEIGHTS
+                    else tuple(round(grasp_object(o).mass + f, 6) for f in OTHER_FILLS) for o in self.objects}
         return {o: tuple(float(w) for w in ws) for o, ws in zip(self.objects, self.weights)}
 
 
@@ -581,6 +586,17 @@ class Dataset:
             trial_slip=np.array([np.nan if r.slip_time is None else r.slip_time for r in records], dtype=float),
             trial_reason=np.array([r.reason for r in records], dtype=str),
             info=json.loads(json.dumps(info or {})))          # as its file holds it
+
+    @staticmethod
+    def concatenate(parts: Sequence[Dataset]) -> Dataset:
+        """One dataset of several sweeps' (their trials renumbered; ``info["parts"]`` theirs)."""
+        if not parts:
+            raise TrainingError("no datasets to join")
+        offsets = np.cumsum([0] + [len(d.trial_object) for d in parts[:-1]])
+        fields_ = [f for f in Dataset.__dataclass_fields__ if f != "info"]
+        joined = {f: np.concatenate([getattr(d, f) + o if f == "trial" else getattr(d, f)
+                                     for d, o in zip(parts, offsets)]) for f in fields_}
+        return Dataset(**joined, info={"parts": [d.info for d in parts]})
 
     @property
     def n(self) -> int:
@@ -732,7 +748,7 @@ def config_from_dict(d: Mapping[str, Any]) -> SweepConfig:
 
 
 def with_objects(config: SweepConfig, objects: tuple[str, ...]) -> SweepConfig:
-    """``config`` on other objects, at their Table I weights."""
+    """``config`` on other objects, at their Table I weights (others: empty + ``OTHER_FILLS``)."""
     return replace(config, objects=objects, weights=None)
 
 
@@ -829,20 +845,26 @@ def fall_log_likelihood(model: Any, data: Dataset) -> float | None:
 
 
 def train_stability(data: Dataset, *, seed: int = 0, max_components: int = 16, bounds: str = "eq3",
-                    max_fpr: float | None = None, max_fit: int | None = 20_000) -> TrainingResult:
+                    max_fpr: float | None = None, max_fit: int | None = 20_000, fit_on: str = "split") -> TrainingResult:
     """Section IV-B on a sweep's dataset: the seed's split, the GMM fitted on the training
     samples (at most ``max_fit`` of them, drawn at random) with m by BIC, te chosen on the test
     data's ROC (``bounds`` "eq3": within eq. 3's [a, b]; "all": any log-likelihood), the
     negatives' shares (misclassified stable / likely enough for stiffness adaptation, eqs. 4-5 /
-    exploration) and ``fall_loglik`` kept in the model."""
+    exploration) and ``fall_loglik`` kept in the model. ``fit_on`` "all": the GMM is fitted on
+    every stable sample of the positive trials (the model to deploy on other objects); te is
+    still chosen on the split's test data, which then overlaps the fit (an optimistic ROC)."""
     from knowexec.learners import grasp_stability as gs
 
     t0 = time.perf_counter()
     if bounds not in ("eq3", "all"):
         raise TrainingError(f"bounds must be 'eq3' or 'all', got {bounds!r}")
+    if fit_on not in ("split", "all"):
+        raise TrainingError(f"fit_on must be 'split' or 'all', got {fit_on!r}")
     split = seed_split(data, seed)
     rng = np.random.default_rng(seed)
-    fit = _subset(split.train, max_fit, rng)
+    pool = split.train if fit_on == "split" else np.flatnonzero((data.labels == 1)
+                                                                 & (data.sample_kind() == "positive"))
+    fit = _subset(pool, max_fit, rng)
     model = gs.fit_stability(data.K[fit], data.L[fit], data.S[fit], max_components=max_components, seed=seed)
     test = split.test
     X = model.features(data.K[test], data.L[test], data.S[test])

@@ -164,6 +164,30 @@ def test_the_dataset_round_trips(sweeps, tmp_path):
         Dataset.load(tmp_path / "bad.npz")
 
 
+def test_datasets_join_with_their_trials_renumbered(sweeps):
+    data = sweeps[0]
+    both = Dataset.concatenate([data, data])
+    assert both.n == 2 * data.n and len(both.trial_object) == 2 * len(data.trial_object)
+    np.testing.assert_array_equal(both.trial[data.n:], data.trial + len(data.trial_object))
+    np.testing.assert_array_equal(both.sample_object(), np.concatenate([data.sample_object()] * 2))
+    np.testing.assert_array_equal(both.K[data.n:], data.K)
+    assert both.info == {"parts": [data.info, data.info]}
+    with pytest.raises(TrainingError, match="no datasets"):
+        Dataset.concatenate([])
+
+
+def test_a_sweep_takes_the_test_objects_at_their_empty_mass_plus_the_fills():
+    from knowexec.executive.grasp_training import OTHER_FILLS, SweepConfig
+    from knowexec.world.objects import TRAINING_WEIGHTS, grasp_object
+
+    config = SweepConfig(objects=("cola_can", "bottle1"))
+    weights = config.object_weights()
+    assert weights["cola_can"] == TRAINING_WEIGHTS["cola_can"]
+    np.testing.assert_allclose(weights["bottle1"], [grasp_object("bottle1").mass + f for f in OTHER_FILLS])
+    with pytest.raises(TrainingError, match="no shipped object"):
+        SweepConfig(objects=("teapot",))
+
+
 def test_the_seed_split_holds_out_one_weight_of_three_objects_the_cup_and_every_unstable_sample():
     from knowexec.executive.grasp_training import seed_split
 
