@@ -458,7 +458,11 @@ class _FingertipsTouching(Check):
 
 def _fingertips_touching(args: Args) -> Check:
     _needs_sense(args, "contact", "the fingertips' contacts")
-    return _FingertipsTouching(float(args["count"]), float(args["force"]), args.ctx.where)
+    touching = _FingertipsTouching(float(args["count"]), float(args["force"]), args.ctx.where)
+    duration = float(args["for"])
+    if duration <= 0.0:
+        return touching
+    return _HeldFor(touching, duration, f"{touching.text} for {duration:g} s")
 
 
 class _ObjectRaised(Check):
@@ -493,12 +497,13 @@ def _object_raised(args: Args) -> Check:
 
 class _ObjectDropped(Check):
     """The object has left the hand: its frame moved more than ``distance`` relative to the palm
-    since the segment started (a slip that let go, or a fall)."""
+    since ``after`` s into the segment (a slip that let go, or a fall; a lift's lag before that)."""
 
-    def __init__(self, obj: str, distance: float, where: str):
-        self.obj, self.distance, self.where = obj, distance, where
-        self.start: np.ndarray | None = None    # the object's origin in the palm frame at the first tick
-        self.text = f"{obj} moved {distance:g} m in the hand"
+    def __init__(self, obj: str, distance: float, after: float, where: str):
+        self.obj, self.distance, self.after, self.where = obj, distance, after, where
+        self.start: np.ndarray | None = None    # the object's origin in the palm frame, ``after`` s in
+        self.t0: float | None = None
+        self.text = f"{obj} moved {distance:g} m in the hand" + (f" (after {after:g} s)" if after else "")
 
     def _moved(self, obs) -> float:
         state = obs.objects.get(self.obj) if obs.objects else None
@@ -509,7 +514,11 @@ class _ObjectDropped(Check):
                                  "reports no palm pose")
         palm = obs.hand.palm_pose
         here = palm[:3, :3].T @ (state.pose[:3, 3] - palm[:3, 3])
+        if self.t0 is None:
+            self.t0 = obs.t
         if self.start is None:
+            if obs.t - self.t0 < self.after - 1e-12:
+                return 0.0
             self.start = here
         return float(np.linalg.norm(here - self.start))
 
@@ -523,7 +532,7 @@ class _ObjectDropped(Check):
 def _object_dropped(args: Args) -> Check:
     if args.frame_pose("object") is None:
         raise args.error("object must name an object of the task, not the world frame", "object")
-    return _ObjectDropped(args["object"], float(args["distance"]), args.ctx.where)
+    return _ObjectDropped(args["object"], float(args["distance"]), float(args["after"]), args.ctx.where)
 
 
 _AXIS = choice("x", "y", "z", text="an axis: x, y or z")
@@ -562,17 +571,19 @@ BUILTIN: Mapping[str, ConditionKind] = MappingProxyType({k.name: k for k in (
                   "The perceived area of object (a dough) at least value (m^2).", _area_at_least),
     ConditionKind("fingertips_touching", (Arg("count", number("a number of fingertips >= 1", minimum=1),
                                               required=True),
-                                          Arg("force", number("a force >= 0 (N)", minimum=0), default=0.3)),
-                  "At least count of the hand's fingertips in contact, each pressing at least force (N) "
-                  "(a closed grasp).", _fingertips_touching),
+                                          Arg("force", number("a force >= 0 (N)", minimum=0), default=0.3),
+                                          Arg("for", _DURATION, default=0.0)),
+                  "At least count of the hand's fingertips in contact, each pressing at least force (N), "
+                  "held for 'for' seconds (a closed grasp; 'for': the squeeze has settled).", _fingertips_touching),
     ConditionKind("object_raised", (Arg("object", name("an object name"), required=True),
                                     Arg("height", number("a positive height (m)", above=0), required=True)),
                   "The object's frame at least height (m) above where it was when the segment started "
                   "(a lift that took the object with it).", _object_raised),
     ConditionKind("object_dropped", (Arg("object", name("an object name"), required=True),
-                                     Arg("distance", number("a positive distance (m)", above=0), default=0.02)),
-                  "The object moved more than distance (m) in the hand (relative to the palm) since the "
-                  "segment started: it slipped out or fell.", _object_dropped),
+                                     Arg("distance", number("a positive distance (m)", above=0), default=0.02),
+                                     Arg("after", _DURATION, default=0.0)),
+                  "The object moved more than distance (m) in the hand (relative to the palm) since 'after' "
+                  "seconds into the segment (default its start): it slipped out or fell.", _object_dropped),
     ConditionKind("stable_below", (Arg("log_likelihood", number("a log-likelihood (a number)"), required=True),
                                    Arg("for", _DURATION, default=0.0)),
                   "The primitive's grasp-stability log-likelihood below log_likelihood, held for 'for' "

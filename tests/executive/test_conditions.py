@@ -205,6 +205,26 @@ def test_fingertips_touching_counts_the_tips_that_press_enough():
         compile_condition(Condition("fingertips_touching", {"count": 3}), ctx(senses=frozenset({"position"})))
 
 
+def test_fingertips_touching_held_for_a_while():
+    from knowexec.world.interface import FingertipState, HandState
+
+    check = compile_condition(Condition("fingertips_touching", {"count": 3, "force": 0.3, "for": 0.3}), ctx())
+    tip = FingertipState(pose=np.eye(4), contact=True, force=np.array([0.0, 0.0, 0.5]))
+    state = obs()
+    state.hand = HandState(q=np.zeros(12), dq=np.zeros(12), fingertips={"a": tip, "b": tip, "c": tip})
+    for t, expected in ((1.0, False), (1.2, False), (1.31, True)):
+        state.t = t
+        assert check(state, {}) is expected, t
+    loose = FingertipState(pose=np.eye(4), contact=True, force=np.array([0.0, 0.0, 0.1]))
+    state.hand.fingertips["c"] = loose
+    state.t = 1.4
+    assert not check(state, {})                                  # the timer starts over
+    state.hand.fingertips["c"] = tip
+    state.t = 1.5
+    assert not check(state, {})
+    assert "for 0.3 s" in check.describe()
+
+
 def test_object_raised_from_where_it_was_at_the_first_tick():
     check = compile_condition(Condition("object_raised", {"object": "drawer", "height": 0.04}), ctx())
     state = obs()
@@ -238,6 +258,18 @@ def test_object_dropped_is_a_move_relative_to_the_palm():
     assert not check(_in_hand(0.38, 0.261), {})                   # slipped 19 mm
     assert check(_in_hand(0.38, 0.259), {})                       # slipped 21 mm
     assert "moved 21.0 mm" in check.explain(_in_hand(0.38, 0.259), {})
+    late = compile_condition(Condition("object_dropped", {"object": "drawer", "distance": 0.02, "after": 0.5}), ctx())
+    first = _in_hand(0.30, 0.20)
+    assert not late(first, {})                                      # t = 1.0: the segment's first tick
+    lagging = _in_hand(0.38, 0.20)                                  # a lift's lag of 8 cm, 0.2 s in: not yet watched
+    lagging.t = 1.2
+    assert not late(lagging, {})
+    settled = _in_hand(0.38, 0.28)
+    settled.t = 1.5                                                 # 0.5 s in: the reference
+    assert not late(settled, {})
+    slipped = _in_hand(0.38, 0.259)
+    slipped.t = 2.0
+    assert late(slipped, {})
     with pytest.raises(ConditionError, match="no palm pose"):
         fresh = compile_condition(Condition("object_dropped", {"object": "drawer"}), ctx())
         fresh(obs(), {})
