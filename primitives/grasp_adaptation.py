@@ -79,7 +79,8 @@ class GraspHoldParameters(ObjectImpedanceParameters):
     """The ``parameters:`` of ``grasp_hold``: those of ``object_impedance`` and the adaptation's."""
 
     adaptation: Literal["none", "local_exploration", "hfts"] = "hfts"
-    unstable_below: float | None = None      # log-likelihood; None: the model's threshold te
+    unstable_below: float | None = None      # log-likelihood; None: the model's fall level + fall_margin, else te
+    fall_margin: float | None = None         # above the model's fall_loglik (Appendix E: 30)
     gate_distance: float = gs.GATE_DISTANCE  # eq. 4: likely enough if some f_i is below this
     estimate_every: float = 0.01             # s between estimates (the tactile rate)
     stiffness_range: tuple[float, float] = (10.0, 140.0)   # N/m, where GMR's K is kept (the thumb saturates ~150)
@@ -99,9 +100,10 @@ class GraspHoldParameters(ObjectImpedanceParameters):
     relocation_reuse: float = 0.002          # m: contacts this near ones Alg. 2 saw share their R (its memo)
     relocation_table_size: int = 1_000_000   # the reachability table Alg. 2 scores R with (the planner's)
     report_every: float = 0.5                # s between stiffness events
-    adapt_after: float = 1.0                 # s after the segment starts (the lift, settling) before adapting
+    adapt_after: float = 1.0                 # s after the segment starts (the lift, settling) before judging
     verdict_hold: float = 0.1                # s a verdict must hold before its event (the tactile noise flickers it)
     shake_direction: tuple[float, float, float] | None = None   # world; None: no shaking (Appendix E, Fig. 21)
+    shake_frame: Literal["world", "palm"] = "world"   # shake_direction in the world's or the palm's frame (at the start)
     shake_travel: float = 0.1                # m end to end (the seed's 10 cm: accelerate 5, decelerate 5)
     shake_acceleration: tuple[float, float] = (2.0, 8.0)   # m/s^2, from the first to the last (Fig. 22)
     shake_ramp: float = 30.0                 # s over which the acceleration rises
@@ -164,6 +166,18 @@ def stability_model_of(segment: ResolvedSegment) -> gs.StabilityModel:
         return gs.load(folder)
     except gs.StabilityError as exc:
         raise GraspHoldError(f"segment {segment.id:g}: model {MODELTYPE}: {exc}") from None
+
+
+def unstable_below(params: GraspHoldParameters, model: gs.StabilityModel) -> float | None:
+    """The log-likelihood below which a grasp is unstable: ``unstable_below`` if given; else the
+    model's fall level plus ``fall_margin`` (Appendix E: objects fell below -130, unstable below
+    -100); else the model's ROC threshold te."""
+    if params.unstable_below is not None:
+        return float(params.unstable_below)
+    fall = getattr(model, "fall_loglik", None)
+    if params.fall_margin is not None and fall is not None:
+        return float(fall) + float(params.fall_margin)
+    return None if model.threshold is None else float(model.threshold)
 
 
 def closest_rest_lengths(model: gs.StabilityModel, X: np.ndarray) -> tuple[int, np.ndarray]:
@@ -237,7 +251,7 @@ class GraspHold(ObjectImpedance):
         super().__init__(params)
         self.model = model
         self.object_name = object_name
-        te = params.unstable_below if params.unstable_below is not None else model.threshold
+        te = unstable_below(params, model)
         if te is None:
             raise GraspHoldError("grasp_hold: the stability model has no threshold and the segment gives no "
                                  "unstable_below; set parameters.unstable_below (a log-likelihood)")
@@ -252,7 +266,7 @@ class GraspHold(ObjectImpedance):
     def initialise(self, obs: Observation) -> None:
         super().initialise(obs)
         p = self.params
-        self.log_likelihood, self.gate, self.mode = 0.0, 0.0, STABLE
+        self.log_likelihood, self.gate, self.mode = math.nan, math.nan, STABLE
         self._candidate, self._candidate_since, self._reported = STABLE, obs.t, STABLE
         self.relocation: _Relocation | None = None
         self._no_relocation_until = -math.inf     # after Alg. 2 found nothing better, wait a while
@@ -310,6 +324,8 @@ class GraspHold(ObjectImpedance):
         sh = self.shake
         if sh is None:
             d = np.asarray(p.shake_direction, dtype=float)
+            if p.shake_frame == "palm":                     # e.g. (1, 0, 0): perpendicular to the palm (Fig. 21)
+                d = np.asarray(obs.hand.palm_pose, dtype=float)[:3, :3] @ d
             sh = self.shake = _Shake(d / np.linalg.norm(d), obs.t, 0.0, half, a0)
         length = abs(sh.goal - sh.origin)
         duration, _ = stroke(length, sh.acceleration, p.shake_speed)
@@ -328,7 +344,7 @@ class GraspHold(ObjectImpedance):
     def progress_text(self) -> str:
         k = ", ".join(f"{v:.0f}" for v in self.stiffness)
         reloc = "" if self.relocation is None else f"  relocating F{self.relocation.finger + 1}"
-        return (f"log p(X)={self.log_likelihood:8.1f}  gate={self.gate:7.2f}  K=({k}) N/m  "
+        return (f"log p(X)={self.log_likelihood:8.1f}  gate={self.gate:8.2f}  K=({k}) N/m  "
                 f"{MODE_NAMES[self.mode]}{reloc}")
 
     def events(self) -> list[tuple[str, str, dict]]:
@@ -349,10 +365,13 @@ class GraspHold(ObjectImpedance):
         X, S = self._grasp(obs)
         ll = float(self.model.log_likelihood(X[None])[0])
         gate = float(gs.mahalanobis_to_components(self.model, X[None])[0].min())
+        if obs.t - self._t0 < p.adapt_after:           # lifting, settling: not judged yet
+            self.log_likelihood, self.gate, self.mode = math.nan, math.nan, STABLE
+            return
         self.log_likelihood, self.gate = ll, gate
         if ll >= self.unstable_below:
             mode = STABLE
-        elif p.adaptation == "none" or obs.t - self._t0 < p.adapt_after:
+        elif p.adaptation == "none":
             mode = UNSTABLE
         elif gate < p.gate_distance:                 # eqs. 4-5: likely enough: the stiffness by GMR (eq. 6)
             mode = STIFFNESS

@@ -47,6 +47,16 @@ def test_parameters_are_checked_and_the_primitive_is_registered():
             parameters_from(GraspHoldParameters, bad)
 
 
+def test_the_unstable_level_is_given_or_the_fall_level_plus_the_margin_or_te():
+    from knowexec.primitives.grasp_adaptation import unstable_below
+
+    model = SimpleNamespace(threshold=21.0, fall_loglik=-18.5)
+    assert unstable_below(GraspHoldParameters(unstable_below=-100.0, fall_margin=30.0), model) == -100.0
+    assert unstable_below(GraspHoldParameters(fall_margin=30.0), model) == pytest.approx(11.5)   # -130 + 30 in the seed
+    assert unstable_below(GraspHoldParameters(), model) == 21.0
+    assert unstable_below(GraspHoldParameters(fall_margin=30.0), SimpleNamespace(threshold=5.0, fall_loglik=None)) == 5.0
+
+
 def test_a_segment_without_its_stability_model_is_refused_with_the_fix(tmp_path):
     seg = SimpleNamespace(id=2.0, models=())
     with pytest.raises(GraspHoldError, match="modeltype grasp_stability.*knowexec grasp train"):
@@ -258,3 +268,30 @@ def test_forced_hfts_relocation_asks_alg_2_and_pulls_by_the_virtual_spring(can, 
     i = np.argmin(np.linalg.norm(points + 0.014 * normals - target, axis=1))
     assert np.linalg.norm(points[i] + 0.014 * normals[i] - target) < 1e-5        # (the event rounds to 10 um)
     assert [e for e in events if e[0] == "relocated"]                     # each ends (reached or timed out)
+
+
+def test_the_shaken_palm_follows_the_strokes_at_the_ramped_acceleration(can):
+    """Fig. 21-22: 10 cm strokes, speeding up over the first half and slowing over the second, the
+    acceleration ramped 2 -> 8 m/s^2 (here in 2 s); the palm itself follows (its lag led), within
+    the palm's 0.5 m/s."""
+    grasp, model, _ = can
+    world = _world(grasp, fill=WEIGHT - _empty_can_mass())
+    prim = GraspHold(GraspHoldParameters(grasp_stiffness=(50, 50, 50), palm_displacement=(0, 0, 0.08),
+                                         adaptation="none", unstable_below=-1e9, shake_direction=(0, 0, 2),
+                                         shake_ramp=2.0, shake_start=0.8), model, "object")
+    prim.initialise(world.observe())
+    t, z, a_cmd = [], [], []
+    for _ in range(4000):
+        obs = world.observe()
+        world.step(prim.update(obs))
+        t.append(obs.t)
+        z.append(obs.hand.palm_pose[2, 3])
+        a_cmd.append(prim.internals()["shake_acceleration"])
+    t, z, a_cmd = map(np.asarray, (t, z, a_cmd))
+    late = t > t[0] + 3.0                                   # past the ramp: 8 m/s^2 strokes
+    assert a_cmd[t < t[0] + 0.8].max() == 0.0 and a_cmd[late].min() == pytest.approx(8.0)
+    assert np.ptp(z[late]) == pytest.approx(0.1, abs=0.004)             # end to end
+    v = np.gradient(z, t)
+    assert np.abs(v[late]).max() == pytest.approx(0.5, abs=0.03)        # cruising at the palm's cap
+    acc = np.convolve(np.gradient(v, t), np.ones(15) / 15, mode="same")  # 15 ms mean
+    assert 6.0 < np.abs(acc[late]).max() < 10.0
