@@ -12,7 +12,7 @@ import pytest
 from knowexec.executive.binding import BindingError, bind_segment
 from knowexec.executive.runner import SUCCEEDED, RunOptions, run_task
 from knowexec.executive.vocabulary import default_vocabulary
-from knowexec.knowledge.gmm import GaussianMixtureFile, write_lasa_gmm
+from knowexec.knowledge.gmm import write_lasa_gmm
 from knowexec.knowledge.loader import load_spec_file
 from knowexec.knowledge.spec import IOSpec, Model, ModelFile, ObjectSpec, SegmentSpec, TaskSpec
 from knowexec.learners.cds import exp_so3, fit_cds, log_so3, write_cds

@@ -3,7 +3,6 @@ Appendix E Fig. 17): the grasp table's ``Pour``, set from a task's ``initial_sta
 world's account of the end of a run (``outcome``)."""
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from knowexec.world.hand import GraspTableParams, GraspTableWorld, HandWorldError, Pour, bottle_cylinder
