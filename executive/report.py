@@ -47,6 +47,7 @@ def plot_run(trace: Trace, folder: Path, title: str = "") -> list[Path]:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     _mark_segments(axes[:, 0], trace)
+    _mark_primitive_events(axes[:, 0], trace)
     axes[-1, 0].set_xlabel("time (s)")
     if title:
         fig.suptitle(title)
@@ -62,3 +63,25 @@ def _mark_segments(axes, trace: Trace) -> None:
         if seg.rows:
             for ax in axes:
                 ax.axvline(seg.rows[0][0], color="grey", linestyle=":", linewidth=0.8)
+
+
+def _mark_primitive_events(axes, trace: Trace) -> None:
+    """What the primitives decided (their ``events()``: an adaptation's verdict, a stiffness
+    change, a relocation) as thin vertical lines, one colour per kind, named on the top panel."""
+    kinds: dict[str, str] = {}
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ev in trace.events:
+        if ev.data.get("origin") != "primitive":
+            continue
+        colour = kinds.setdefault(ev.kind, colours[(len(kinds) + 3) % len(colours)])
+        for ax in axes:
+            ax.axvline(ev.t, color=colour, linewidth=0.6, alpha=0.5)
+    if kinds:
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([], [], color=c, linewidth=1.5, label=f"event: {k}") for k, c in kinds.items()]
+        series = axes[0].get_legend()
+        axes[0].legend(handles=handles, fontsize=6, loc="upper left")
+        if series is not None:
+            axes[0].add_artist(series)                   # both legends
+

@@ -555,7 +555,8 @@ class SegmentLeaf(Node):
         triples, e.g. an adaptation's decision) into ``events.jsonl``, tagged with the segment."""
         for kind, message, data in self._events():
             self.run.trace.event(t, kind, f"cycle {self._cycle}: segment {self.segment_id:g}: {message}",
-                                 cycle=self._cycle, segment=self.segment_id, path=self.path, **data)
+                                 cycle=self._cycle, segment=self.segment_id, path=self.path, origin="primitive",
+                                 **data)
             self.run.progress.line(f"  {message}")
 
     def terminate(self, status: str) -> None:

@@ -89,7 +89,8 @@ class GraspHoldParameters(ObjectImpedanceParameters):
     exploration_stiffness: float = 1000.0    # N/m, Appendix D's fingertip impedance to P1*
     exploration_lead: float = 0.01           # m, the farthest P1* runs ahead of the finger (its steps add up)
     max_spring_force: float = 1.5            # N, either spring's cap
-    relocation_squeeze: float = 0.5          # the share of its squeeze (spring stretch) a finger keeps while it slides
+    relocate_after: float = 0.3              # s the verdict "relocate" must hold before a fingertip moves
+    relocation_squeeze: float = 1.0          # the share of its squeeze (spring stretch) a finger keeps while it slides
     relocation_reached: float = 0.002        # m: the fingertip centre this close to its target: done
     relocation_timeout: float = 1.0          # s
     exploration_alpha: float = 0.03          # Appendix D's step size alpha
@@ -138,7 +139,7 @@ class GraspHoldParameters(ObjectImpedanceParameters):
                 raise ValueError(f"{n} must be a finite number > 0, got {getattr(self, n)!r}")
         if not 0.0 <= self.relocation_squeeze <= 1.0:
             raise ValueError(f"relocation_squeeze must be in [0, 1], got {self.relocation_squeeze!r}")
-        for n in ("shake_start", "palm_lag", "adapt_after"):
+        for n in ("shake_start", "palm_lag", "adapt_after", "relocate_after"):
             if not (math.isfinite(getattr(self, n)) and getattr(self, n) >= 0.0):
                 raise ValueError(f"{n} must be a finite number >= 0, got {getattr(self, n)!r}")
         if not self.relocate_fingers or any(f not in (0, 1) for f in self.relocate_fingers):
@@ -377,21 +378,24 @@ class GraspHold(ObjectImpedance):
             mode = STIFFNESS
         else:
             mode = RELOCATION
-        if self.relocation is not None and mode != RELOCATION:
-            # stable again, or force adaptation can take over: stop relocating (the seed's Fig. 12, Sec. VI-A.2)
+        if mode != self._candidate:
+            self._candidate, self._candidate_since = mode, obs.t
+        if (self.relocation is not None and mode != RELOCATION
+                and obs.t - self._candidate_since >= p.verdict_hold - 1e-9):
+            # stable again, or force adaptation can take over (for verdict_hold s): stop relocating
+            # (the seed's Fig. 12, Sec. VI-A.2)
             self._end_relocation(obs, "the grasp is predicted stable" if mode == STABLE else "the gate passes")
         if mode == STIFFNESS:
             k = gs.predict_stiffness(self.model, self.rest[None], S)[0]
             self._k_target = np.clip(k, *p.stiffness_range)
         elif mode == RELOCATION:
             if self.relocation is None:
-                if obs.t >= self._no_relocation_until:
+                held = self._candidate == RELOCATION and obs.t - self._candidate_since >= p.relocate_after - 1e-9
+                if held and obs.t >= self._no_relocation_until:      # a dip of the noisy estimate moves nothing
                     self._start_relocation(obs, X)
             elif p.adaptation == "local_exploration":
                 self._next_exploration_step(obs, X)
         self.mode = mode
-        if mode != self._candidate:
-            self._candidate, self._candidate_since = mode, obs.t
         if self._candidate != self._reported and obs.t - self._candidate_since >= p.verdict_hold - 1e-9:
             self._reported = mode
             self._event("stability", f"grasp {MODE_NAMES[mode]}: log-likelihood {ll:.1f} "

@@ -217,6 +217,7 @@ class GraspTableParams:
     object_name: str = "object"          # the object's name in the observation (its spec's)
     cloud: str = "surface"               # what perceive() sees of it: "surface" (the whole, even) or "camera" (one view)
     cloud_spacing: float = 0.004         # m between the cloud's points
+    cloud_seed: int | None = None        # the cloud's sampling and noise (None: ``seed``; fixed: the same plan on every seed)
     tactile: BioTacParams | None = None  # the fingertips' tactile model (None: the default at the hand's fingertip radius)
     pour: Pour | None = None             # pepper poured in while the task runs (Table II / Fig. 17's test)
 
@@ -444,12 +445,13 @@ class GraspTableWorld:
         if self._cloud is not None:
             return
         p = self.params
+        seed = p.seed if p.cloud_seed is None else p.cloud_seed
         if p.cloud == "surface":
-            self._cloud = cloud_for_planning(p.obj, seed=p.seed, spacing=p.cloud_spacing)
+            self._cloud = cloud_for_planning(p.obj, seed=seed, spacing=p.cloud_spacing)
         else:
             height = float(p.obj.mesh.bounds[1, 2])
             camera = camera_looking_at((0.0, 0.0, 0.5 * height), 0.5, 0.3, 0.35)
-            self._cloud = thin_cloud(camera_cloud(p.obj, camera, seed=p.seed), p.cloud_spacing)
+            self._cloud = thin_cloud(camera_cloud(p.obj, camera, seed=seed), p.cloud_spacing)
 
     def _truth_values(self) -> list[float]:
         palm = self.hand.palm_pose()

@@ -197,7 +197,7 @@ def test_forced_local_exploration_steps_finger_1_down_eq_7_on_its_tangent_plane(
                                          adapt_after=0.8), model, "object")
     prim.initialise(world.observe())
     desired, events = [], []
-    for n in range(1100):
+    for n in range(1500):
         obs = world.observe()
         world.step(prim.update(obs))
         events += prim.events()
@@ -235,7 +235,7 @@ def test_forced_hfts_relocation_asks_alg_2_and_pulls_by_the_virtual_spring(can, 
                      model, "object")
     prim.initialise(world.observe())
     events, checked = [], 0
-    for n in range(2000):
+    for n in range(2400):
         obs = world.observe()
         command = prim.update(obs)
         events += prim.events()

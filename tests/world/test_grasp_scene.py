@@ -69,3 +69,16 @@ def test_the_object_is_seen_under_its_name_as_a_cloud_once_perceived(cloud):
         assert np.mean(seen.points[:, 0] * np.cos(0.3) + seen.points[:, 1] * np.sin(0.3) > -0.005) > 0.95
     hand = world.observe().hand
     assert hand.model is world.model and np.allclose(hand.q_target, world.hand.q_target())
+
+
+def test_a_fixed_cloud_seed_gives_the_same_cloud_on_every_world_seed():
+    """The repeats of a benchmark vary the tactile noise, not what is perceived (so not the plan)."""
+    from knowexec.world.hand import GraspTableParams, GraspTableWorld, bottle_cylinder
+
+    clouds = []
+    for seed, cloud_seed in ((0, None), (1, None), (1, 0)):
+        world = GraspTableWorld(GraspTableParams(obj=bottle_cylinder(), seed=seed, cloud_seed=cloud_seed))
+        world.perceive()
+        clouds.append(world.observe().objects["object"].points)
+    assert not (clouds[0].shape == clouds[1].shape and np.allclose(clouds[0], clouds[1]))
+    np.testing.assert_array_equal(clouds[2], clouds[0])
