@@ -91,8 +91,8 @@ def bind_segment(task: TaskSpec, segment: SegmentSpec, objects: dict[str, Object
         object_pose=pose, parameters=parameters, models=segment.model, phase=phase)
     try:
         bare = cls.from_segment(resolved)
-    except (TypeError, ValueError) as exc:
-        raise fail("attractor", f"{name}: {exc}") from None
+    except (TypeError, ValueError) as exc:          # the primitive may name the field at fault
+        raise fail(getattr(exc, "field", None) or "attractor", f"{name}: {exc}") from None
     guard = Guard(bare, limits) if limits is not None else None
     inner = guard or bare
     driven = inner

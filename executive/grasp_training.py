@@ -785,7 +785,7 @@ class Split:
     test_weights: dict
 
 
-def seed_split(data: Dataset, seed: int = 0) -> Split:
+def seed_split(data: Dataset, seed: int = 0, require_train: bool = True) -> Split:
     """Section IV-B's split: for each object but the cup one weight drawn at random is test data;
     the cup is all test data; all unstable samples are test data."""
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5917]))
@@ -801,9 +801,9 @@ def seed_split(data: Dataset, seed: int = 0) -> Split:
     stable = data.labels == 1
     train = np.flatnonzero(stable & positive_trial & ~test_cell)
     test = np.flatnonzero((stable & positive_trial & test_cell) | ~stable)
-    if train.size == 0:
+    if train.size == 0 and require_train:
         raise TrainingError("the split left no training data: the sweep needs some object other than the cup "
-                            "with two or more weights (or use all of it: split=False)")
+                            "with two or more weights (or fit on all of it: --fit-on all)")
     return Split(train, test, chosen)
 
 
@@ -860,7 +860,7 @@ def train_stability(data: Dataset, *, seed: int = 0, max_components: int = 16, b
         raise TrainingError(f"bounds must be 'eq3' or 'all', got {bounds!r}")
     if fit_on not in ("split", "all"):
         raise TrainingError(f"fit_on must be 'split' or 'all', got {fit_on!r}")
-    split = seed_split(data, seed)
+    split = seed_split(data, seed, require_train=fit_on == "split")
     rng = np.random.default_rng(seed)
     pool = split.train if fit_on == "split" else np.flatnonzero((data.labels == 1)
                                                                  & (data.sample_kind() == "positive"))

@@ -150,7 +150,11 @@ class GraspHoldParameters(ObjectImpedanceParameters):
 
 
 class GraspHoldError(ObjectImpedanceError):
-    """A segment ``grasp_hold`` cannot run (names the field and the fix)."""
+    """A segment ``grasp_hold`` cannot run (names the field and the fix; ``field``: the spec's)."""
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
 
 
 def stability_model_of(segment: ResolvedSegment) -> gs.StabilityModel:
@@ -161,12 +165,12 @@ def stability_model_of(segment: ResolvedSegment) -> gs.StabilityModel:
             f"segment {segment.id:g}: grasp_hold needs one model of modeltype {MODELTYPE} "
             f"(model: [{{modeltype: {MODELTYPE}, modelfile: [{{name: DIR/gmm.txt, ...}}, "
             f"{{name: DIR/stability.json, ...}}]}}]; `knowexec grasp train` writes DIR); got "
-            f"{len(models)}")
+            f"{len(models)}", field="model")
     folder = Path(models[0].modelfile[0].path).parent
     try:
         return gs.load(folder)
     except gs.StabilityError as exc:
-        raise GraspHoldError(f"segment {segment.id:g}: model {MODELTYPE}: {exc}") from None
+        raise GraspHoldError(f"segment {segment.id:g}: model {MODELTYPE}: {exc}", field="model") from None
 
 
 def unstable_below(params: GraspHoldParameters, model: gs.StabilityModel) -> float | None:

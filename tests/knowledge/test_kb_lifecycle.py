@@ -288,7 +288,7 @@ def test_an_old_stores_shipped_graphs_are_renamed_quietly(kb, shipped, tmp_path)
     assert not [g for g in graphs(kb) if g.startswith("file:")]
     shipped_tasks = sum(line.startswith("task:") for f in shipped.rglob("*.yaml")
                         for line in f.read_text(encoding="utf-8").splitlines())
-    assert _drawer_opening_timeout(kb) == 10.0 and len(kb.tasks()) == shipped_tasks == 9
+    assert _drawer_opening_timeout(kb) == 10.0 and len(kb.tasks()) == shipped_tasks == 10
 
 
 # ----------------------------------------------------------------------------- checked updates

@@ -125,7 +125,8 @@ def test_primitive_interface_and_internals():
 
 
 def test_registry_and_argument_errors():
-    assert set(PRIMITIVES) == {"open_drawer", "close_drawer", "cds_motion", "hfts_grasp", "hand_move", "object_impedance"}
+    assert set(PRIMITIVES) == {"open_drawer", "close_drawer", "cds_motion", "hfts_grasp", "hand_move", "object_impedance",
+                               "grasp_hold"}
     with pytest.raises(ValueError, match="open_drawer"):
         make_primitive("open_door", axis=(1, 0, 0))
     with pytest.raises(ValueError, match="known cases"):

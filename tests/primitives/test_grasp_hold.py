@@ -64,8 +64,9 @@ def test_a_segment_without_its_stability_model_is_refused_with_the_fix(tmp_path)
     (tmp_path / "gmm.txt").write_text("1\n2\n")
     files = (SimpleNamespace(path=tmp_path / "gmm.txt"), SimpleNamespace(path=tmp_path / "stability.json"))
     seg = SimpleNamespace(id=2.0, models=(SimpleNamespace(modeltype="grasp_stability", modelfile=files),))
-    with pytest.raises(GraspHoldError, match="segment 2: model grasp_stability: .*stability.json"):
+    with pytest.raises(GraspHoldError, match="segment 2: model grasp_stability: .*stability.json") as err:
         stability_model_of(seg)
+    assert err.value.field == "model"                    # kb validate points at the segment's model:
 
 
 @pytest.mark.parametrize("a", [2.0, 8.0])

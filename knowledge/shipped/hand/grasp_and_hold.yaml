@@ -6,11 +6,11 @@
 # unstable for 2 s (the seed's criterion) or the object slips 2 cm in the hand. `knowexec run
 # grasp_and_hold` then prints the weight it held. The model is the one `knowexec grasp train`
 # wrote (models/grasp_stability/: trained in simulation on Table I's objects and weights and on
-# the planned grasps of the six test objects, empty to 100 g of pepper; `fall_loglik` -18.5):
+# the planned grasps of the six test objects, empty to 100 g of pepper; `fall_loglik` -18.1):
 #   knowexec grasp train --out A; knowexec grasp train --objects bottle1 bottle2 jug rivella milk spray
 #     --table-size 1000000 --out B; knowexec grasp train --dataset A/dataset.npz B/dataset.npz
 #     --bounds all --fit-on all --out C
-# Unstable below the fall level plus a margin, -18.5 + 10 = -8.5 (Appendix E: objects fell below -130,
+# Unstable below the fall level plus a margin, -18.1 + 10 = -8.1 (Appendix E: objects fell below -130,
 # unstable below -100, a margin of 30 on a scale ~20 times wider: eq. 3's [a, b] was [-708, -35],
 # this model's is [26, 39]). The grip: K = 60 N/m (bottle1's least holding stiffness empty) and
 # L = 0.4 |dp| (inside the training trials' 0.35-0.46), after the fingers have closed for a while (2 s into the
@@ -38,7 +38,7 @@ segments:
     stop: {elapsed: {seconds: 60}}
     abort:
       any:
-        - {stable_below: {log_likelihood: -8.5, for: 2.0}}
+        - {stable_below: {log_likelihood: -8.1, for: 2.0}}
         - {object_dropped: {object: bottle1, distance: 0.02, after: 1.0}}
     timeout: 65
     parameters:
