@@ -37,6 +37,12 @@ and not adapting, 2 stiffness adaptation, 3 relocation) and ``relocating`` (the 
 
 The model is the segment's ``model:`` of ``modeltype: grasp_stability`` (its ``gmm.txt`` and
 ``stability.json``, written by ``knowexec grasp train``).
+
+Measured (``benchmarks/grasp_hold.py``, the shipped ``grasp_and_hold`` on the six test objects,
+10 g/s of pepper): with no adaptation bottle1 held 96 g and the milk carton 160 g; Appendix D's
+exploration 104 and 71 g, Alg. 2 90 and 38 g. In this DART hand a relocating fingertip mostly
+drags the object (the object impedance's share on that finger opposes the slide) and the gate
+passes almost no grasp, so the seed's gains (Fig. 17) do not appear; NOTES.md has what was tried.
 """
 from __future__ import annotations
 
