@@ -2,7 +2,8 @@
 three objects, all of the cup and every unstable sample for testing), PCA 57 -> 8, the GMM with m by
 BIC, te from the test data's ROC, the one-class SVM (RBF, multi-scale grid search) beside it, the
 negatives' three shares (misclassified stable / stiffness adaptation / exploration) and Figure 9's
-5-fold ROC band. The same code path as ``knowexec grasp train`` (``executive.grasp_training``).
+5-fold ROC band. The same code path as ``knowexec grasp train`` (``executive.grasp_training``,
+``executive.grasp_fit``).
 
     python benchmarks/grasp_stability.py --dataset grasp_training/dataset.npz
     python benchmarks/grasp_stability.py --config shipped --seed 0        # sweep first (~15 min, 2 cores)
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from knowexec.executive import grasp_fit as gf
 from knowexec.executive import grasp_training as gt
 from knowexec.learners import grasp_stability as gs
 
@@ -48,7 +50,7 @@ def main(argv=None) -> int:
         config = gt.with_overrides(preset(args.seed), trials=args.trials, duration=args.duration)
         data = gt.sweep(config, workers=args.workers, cache_dir=gt.default_cache_dir(),
                         progress=lambda m: print(m, file=sys.stderr, flush=True))
-    result = gt.train_stability(data, seed=args.seed, bounds=args.bounds, max_fit=args.max_fit)
+    result = gf.train_stability(data, seed=args.seed, bounds=args.bounds, max_fit=args.max_fit)
     model, split = result.model, result.split
     rng = np.random.default_rng(args.seed)
     y_test = data.labels[split.test]
@@ -73,7 +75,7 @@ def main(argv=None) -> int:
     gs.plot_roc(args.plot, {"GMM, test data": result.roc}, bands=None if band is None else {"GMM 5-fold": band},
                 chosen={"GMM te": (c.fpr, c.tpr), "one-class SVM": (svm_fpr, svm_tpr)},
                 title=f"Figure 9: ROC, m = {result.m} by BIC")
-    seed = gt.SEED_RESULTS
+    seed = gf.SEED_RESULTS
     pos = data.trial_kind == "positive"
     print(f"dataset: {data.trial_kind.size} trials ({int(pos.sum())} positive), {data.n} samples "
           f"({int(data.labels.sum())} stable, {int((data.labels == 0).sum())} unstable)")

@@ -644,6 +644,7 @@ def _grasp_plan(args: argparse.Namespace) -> int:
 
 
 def _grasp_train(args: argparse.Namespace) -> int:
+    from knowexec.executive import grasp_fit as gf
     from knowexec.executive import grasp_training as gt
     from knowexec.learners import grasp_stability as gs
 
@@ -673,7 +674,7 @@ def _grasp_train(args: argparse.Namespace) -> int:
                         cache_dir=gt.default_cache_dir())
         print(f"wrote {data.save(out / 'dataset.npz')}")
     try:
-        result = gt.train_stability(data, seed=args.seed, bounds=args.bounds, max_fit=args.max_fit,
+        result = gf.train_stability(data, seed=args.seed, bounds=args.bounds, max_fit=args.max_fit,
                                     fit_on=args.fit_on)
     except gs.StabilityError as exc:
         print(f"knowexec: error: fitting the estimator: {exc}", file=sys.stderr)
@@ -685,7 +686,7 @@ def _grasp_train(args: argparse.Namespace) -> int:
     roc = plot_roc(out / "roc.png", {"GMM (test data)": result.roc}, chosen={"te": (c.fpr, c.tpr)},
                    title=f"ROC of the stability estimator (m = {result.m})")
     print(f"wrote {roc}")
-    for line in gt.report_lines(data, result):
+    for line in gf.report_lines(data, result):
         print(line)
     return EXIT_OK
 

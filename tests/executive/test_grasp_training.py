@@ -189,7 +189,7 @@ def test_a_sweep_takes_the_test_objects_at_their_empty_mass_plus_the_fills():
 
 
 def test_the_seed_split_holds_out_one_weight_of_three_objects_the_cup_and_every_unstable_sample():
-    from knowexec.executive.grasp_training import seed_split
+    from knowexec.executive.grasp_fit import seed_split
 
     objects = ["cola_can", "food_box", "box", "cup"]
     rows = [(o, w, kind) for o in objects for w in (0.01, 0.02, 0.03) for kind in ("positive", "negative")]
