@@ -373,12 +373,12 @@ class GraspHold(ObjectImpedance):
 
     def _estimate(self, obs: Observation) -> None:
         p = self.params
-        X, S = self._grasp(obs)
-        ll = float(self.model.log_likelihood(X[None])[0])
-        gate = float(gs.mahalanobis_to_components(self.model, X[None])[0].min())
         if obs.t - self._t0 < p.adapt_after:           # lifting, settling: not judged yet
             self.log_likelihood, self.gate, self.mode = math.nan, math.nan, STABLE
             return
+        X, S = self._grasp(obs)
+        ll = float(self.model.log_likelihood(X[None])[0])
+        gate = float(gs.mahalanobis_to_components(self.model, X[None])[0].min())
         self.log_likelihood, self.gate = ll, gate
         if ll >= self.unstable_below:
             mode = STABLE
