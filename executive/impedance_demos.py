@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,6 @@ import numpy as np
 
 from knowexec.knowledge.demos import Demonstration, write_demonstration
 from knowexec.transforms import matrix_to_rpy
-from knowexec.world.perturbation import PerturbationParams, PerturbationSchedule
 from knowexec.world.tracker import PoseTracker, TrackerParams, quaternion_xyzw_to_matrix
 
 from .demos import TEACHER_TRUTH, DemoRequest, DemoSetupError, DemoSummary, demo_folders
@@ -43,12 +42,17 @@ from .demos import TEACHER_TRUTH, DemoRequest, DemoSetupError, DemoSummary, demo
 #: strong enough to carry 150 g on fingertips (N/m; N m/rad).
 GLASS_STIFFNESS = (250.0, 900.0, 400.0)
 GLASS_ROTATIONAL_STIFFNESS = (0.15, 0.45, 0.15)
+#: The perceived cloud the grasp is planned on: ``knowexec run``'s default ``--seed``, so the
+#: learned task run with it plans, reaches and closes the very grasp the demonstrations held.
+GRASP_CLOUD_SEED = 0
 
 
 @dataclass(frozen=True)
 class PerturbationDemoParams:
     """One demonstration: the object, how long it is perturbed, the demonstrator's impedance
-    (diagonal in the object's frame), the second person and the tracker."""
+    (diagonal in the object's frame), the grasp (``hfts_grasp``'s Alg. 1 seed on the cloud of
+    ``cloud_seed``), the second person (peaks up to ``perturb_force`` N / ``perturb_torque``
+    N m, from a quarter of them: the grasp table's ``initial_state``) and the tracker."""
 
     object: str = "wine_glass"
     seconds: float = 20.0                                   # s perturbed, after the grasp settles
@@ -56,13 +60,19 @@ class PerturbationDemoParams:
     rotational_stiffness: tuple[float, float, float] = GLASS_ROTATIONAL_STIFFNESS
     grasp_stiffness: float = 80.0                           # N/m, K_i of eq. 5
     lift: float = 0.05                                      # m the palm rises before the perturbations
-    perturbation: PerturbationParams = field(default_factory=lambda: PerturbationParams(
-        force_range=(0.5, 2.0), torque_range=(0.01, 0.04)))
+    perturb_force: float = 2.0                              # N, the pushes' largest peak
+    perturb_torque: float = 0.04                            # N m, the twists' largest peak
+    perturb_start: float = 5.0                              # s of world time the pushes start (the learned task's)
+    grasp_seed: int = 0                                     # hfts_grasp's seed (Alg. 1's first run)
+    cloud_seed: int = GRASP_CLOUD_SEED                      # the perceived cloud's
     tracker: TrackerParams = field(default_factory=TrackerParams)
 
     def __post_init__(self) -> None:
         if not self.seconds > 0.0:
             raise ValueError(f"seconds must be > 0, got {self.seconds!r}")
+        if not self.perturb_start >= 3.0:
+            raise ValueError(f"perturb_start must be >= 3 s (the grasp takes ~2 s, the lift 0.5 s), "
+                             f"got {self.perturb_start!r}")
         for name in ("object_stiffness", "rotational_stiffness"):
             v = getattr(self, name)
             if len(v) != 3 or not all(np.isfinite(v)) or min(v) <= 0.0:
@@ -77,55 +87,104 @@ class PerturbationRecording:
     rows: np.ndarray               # (N, 8)
     wrench: np.ndarray             # (N, 6) N, N m (world frame, about the object's origin)
     events: list[dict[str, Any]]
-    dropped: bool                  # the object fell out of the hand
+    dropped: bool                  # the object fell out of the hand (the hold segment aborted)
     sim_time: float
+    grasp: dict[str, Any] = field(default_factory=dict)    # the grasp the hand held (seeds, plan quality)
 
 
-HANDOVER_STEPS, SETTLE_STEPS = 500, 500      # ms of lift, then of rest, before the perturbations
+class _TrackedWorld:
+    """A world observed by the tracker: every observation inside ``window`` (s) is offered to
+    the tracker, and a kept sample stores the object's pose and the fingertips' wrench."""
+
+    def __init__(self, world: Any, tracker: PoseTracker, window: tuple[float, float]) -> None:
+        self._world, self._tracker, self._window = world, tracker, window
+        self.rows: list[np.ndarray] = []
+        self.wrenches: list[np.ndarray] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._world, name)
+
+    def observe(self) -> Any:
+        obs = self._world.observe()
+        t = self._world.t
+        if self._window[0] <= t <= self._window[1]:
+            pose = self._world.object.pose()
+            row = self._tracker.sample(t, pose)
+            if row is not None:
+                self.rows.append(row)
+                self.wrenches.append(_fingertip_wrench(obs, pose[:3, 3]))
+        return obs
 
 
-def perturb_held_object(params: PerturbationDemoParams, seed: int, *, cache_dir: Path | None = None,
-                        say=lambda _: None) -> PerturbationRecording:
-    """Plan the grasp, close, lift with the demonstrator's object impedance, then record the
-    object under the second person's perturbations (module doc)."""
-    from knowexec.executive.grasp_training import CLOSE_STEPS, closed_grasp, plan_training_grasp
-    from knowexec.primitives.object_impedance import ObjectImpedance, ObjectImpedanceParameters
-    from knowexec.world.objects import grasp_object
+class _TrackedMaker:
+    """The grasp table's world builder with the tracker attached to what it builds."""
 
-    grasp = plan_training_grasp(params.object, cache_dir=cache_dir)
-    start = (CLOSE_STEPS + HANDOVER_STEPS + SETTLE_STEPS) * 1e-3
-    pert = PerturbationParams(**{**asdict(params.perturbation), "start": start + params.perturbation.start,
-                                 "end": start + params.seconds})
-    schedule = PerturbationSchedule(pert, seed=seed)
-    world = closed_grasp(grasp, grasp_object(params.object), seed=seed, perturbation=schedule)
-    prim = ObjectImpedance(ObjectImpedanceParameters(
-        grasp_stiffness=(params.grasp_stiffness,) * 3, object_stiffness=params.object_stiffness,
-        object_rotational_stiffness=params.rotational_stiffness, stiffness_frame="object",
-        palm_displacement=(0.0, 0.0, params.lift)))
-    prim.initialise(world.observe())
-    for _ in range(HANDOVER_STEPS + SETTLE_STEPS):
-        world.step(prim.update(world.observe()))
+    def __init__(self, make: Any, attach: Any) -> None:
+        self._make, self._attach = make, attach
+        self.options = make.options
+
+    def __call__(self, params: Any, **options: Any) -> Any:
+        return self._attach(self._make(params, **options))
+
+
+def demonstration_documents(params: PerturbationDemoParams, seed: int) -> list[dict]:
+    """The demonstration as a task: the learned task's documents (``learn_impedance.task_documents``)
+    with the demonstrator's stiffness and the second person seeded by ``seed``, perturbing from
+    ``params.perturb_start`` for ``params.seconds``."""
+    from knowexec.executive.learn_impedance import task_documents
+
+    start = params.perturb_start
+    return task_documents(f"{params.object}_perturbation_demonstration", np.asarray(params.object_stiffness),
+                          np.asarray(params.rotational_stiffness), hold=start + params.seconds - 1.5,
+                          obj=params.object, perturb_start=start, perturb_end=start + params.seconds, perturb_seed=seed,
+                          perturb_force=params.perturb_force, perturb_torque=params.perturb_torque,
+                          grasp_seed=params.grasp_seed, grasp_stiffness=params.grasp_stiffness, lift=params.lift)
+
+
+def perturb_held_object(params: PerturbationDemoParams, seed: int, *, say=lambda _: None) -> PerturbationRecording:
+    """Run the demonstration task (``demonstration_documents``) through the executive's
+    ``run_task`` -- the grasp planned, reached and closed by ``hfts_grasp`` on the cloud of
+    ``params.cloud_seed`` exactly as the learned task's run plans it, then held by
+    ``object_impedance`` with the demonstrator's stiffness -- and record the object under the
+    second person's perturbations with the tracker (module doc)."""
+    import tempfile
+
+    import yaml
+
+    from knowexec.executive.runner import RunOptions, run_task
+    from knowexec.executive.vocabulary import default_vocabulary
+    from knowexec.knowledge.loader import load_spec_file
+
+    vocab = default_vocabulary()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "demonstration.yaml"
+        path.write_text(yaml.safe_dump_all(demonstration_documents(params, seed), sort_keys=False))
+        obj_spec, task = load_spec_file(path, vocab)
     tracker = PoseTracker(params.tracker, seed=seed)
-    rows, wrenches = [], []
-    z_held = world.object.pose()[2, 3]
-    dropped = False
-    steps = int(round(params.seconds / world.dt))
-    obs = world.observe()
-    for k in range(steps):
-        world.step(prim.update(obs))
-        obs = world.observe()                        # one observation a tick: the control's and the record's
-        pose = world.object.pose()
-        row = tracker.sample(world.t, pose)
-        if row is not None:
-            rows.append(row)
-            wrenches.append(_fingertip_wrench(obs, pose[:3, 3]))
-        if pose[2, 3] < z_held - 0.03:
-            dropped = True
-            break
-        if k and k % 5000 == 0:
-            say(f"  {k * world.dt:.0f} s of {params.seconds:g} s perturbed")
-    return PerturbationRecording(np.asarray(rows, dtype=float), np.asarray(wrenches, dtype=float),
-                                 schedule.record(), dropped, float(world.t))
+    tracked: list[_TrackedWorld] = []
+
+    def attach(world: Any) -> _TrackedWorld:
+        tracked.append(_TrackedWorld(world, tracker, (params.perturb_start, params.perturb_start + params.seconds)))
+        return tracked[-1]
+
+    scene = vocab.scenes["grasp_table"]
+    vocab.scenes["grasp_table"] = replace(scene, robots={r: _TrackedMaker(m, attach) for r, m in scene.robots.items()})
+    say(f"  grasp (hfts_grasp seed {params.grasp_seed}, cloud seed {params.cloud_seed}), hold, "
+        f"{params.seconds:g} s perturbed")
+    result = run_task(task, {obj_spec.object: obj_spec},
+                      RunOptions(seed=seed, world_options={"cloud_seed": params.cloud_seed}), vocab)
+    (world,) = tracked
+    cols = result.trace.series() if result.trace is not None else {}
+    quality = np.asarray(cols.get("grasp_quality", []), dtype=float)
+    quality = quality[np.isfinite(quality)]
+    grasp = {"hfts_seed": params.grasp_seed, "cloud_seed": params.cloud_seed,
+             "quality": float(quality[-1]) if quality.size else None}
+    if result.status != "succeeded":
+        say(f"  {result.status}: {result.reason}")
+    return PerturbationRecording(np.asarray(world.rows, dtype=float).reshape(-1, 8),
+                                 np.asarray(world.wrenches, dtype=float).reshape(-1, 6),
+                                 world.params.perturbation.record(), result.status != "succeeded",
+                                 float(result.sim_time), grasp)
 
 
 def _fingertip_wrench(obs: Any, origin: np.ndarray) -> np.ndarray:
@@ -156,7 +215,7 @@ def to_demonstration(rec: PerturbationRecording, *, name: str, task: str, seed: 
                      "tracker samples it (240 Hz, lost samples are missing rows), fx..tz the fingertips' "
                      "contact forces on the object summed (N) and their torque about its origin (N m)",
             "world": {"object": params.object, "tracker": asdict(params.tracker), "rows_lost": int((~ok).sum()),
-                      "dropped": rec.dropped}}
+                      "dropped": rec.dropped, "grasp": rec.grasp}}
     return Demonstration(t=rows[:, 0] - rows[0, 0], data=data, rate_hz=params.tracker.rate, metadata=meta,
                          name=name)
 

@@ -28,6 +28,18 @@ from knowexec.learners.object_stiffness import RelativeStiffness
 TRANSLATIONAL_MEAN = 400.0       # N/m, object_impedance's default K_t
 ROTATIONAL_MEAN = 0.3            # N m/rad, its default K_r
 DIRECTIONS = ("k_tx", "k_ty", "k_tz", "k_rx", "k_ry", "k_rz")
+GLASS = "wine_glass"
+PERTURB_START = 5.0              # s of world time: the grasp (~2 s), the lift (0.5 s) and a rest first
+#: The reachability table hfts_grasp plans with: the training grasps' (grasp_training.plan_training_grasp).
+#: Measured: hfts_grasp's default (1e6 configurations) plans another grasp of the glass (cloud seed 0) that
+#: loses all three contacts at the handover to object_impedance (0.3 s, the glass turned ~70 deg) whatever
+#: the object stiffness (the demonstrator's, eq. 9's, a constant 400 N/m / 0.3 N m/rad); this one holds.
+GRASP_TABLE_SIZE = 20_000
+WORKSPACE_MODELTYPE = "object_workspace"     # eq. 10's model (learners.object_stiffness.Workspace)
+WORKSPACE_DIR = "models/workspace"           # where learn writes it, relative to the task file
+#: What the task deploys from eq. 9's K (``deployed_diagonal``).
+READINGS = ("eq9", "sqrt")
+DEFAULT_READING = "sqrt"
 
 
 def _poses(demo) -> np.ndarray:
@@ -59,38 +71,92 @@ def pooled_stiffness(demos) -> RelativeStiffness:
 def scaled_diagonal(K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The diagonal of eq. 9's K as the controller's gains: translational (N/m) and rotational
     (N m/rad; eq. 9's is per degree) each scaled to the defaults' geometric mean."""
-    d = np.diag(K)
+    return _scaled(np.diag(K))
+
+
+def _scaled(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     t, r = d[:3], d[3:] * (180.0 / math.pi)
     return (t * TRANSLATIONAL_MEAN / float(np.exp(np.log(t).mean())),
             r * ROTATIONAL_MEAN / float(np.exp(np.log(r).mean())))
 
 
-def task_documents(name: str, k_t: np.ndarray, k_r: np.ndarray, hold: float = 20.0) -> list[dict]:
-    """The learned task spec and the glass's object spec (one YAML file)."""
-    glass = "wine_glass"
+def deployed_diagonal(rs: RelativeStiffness, reading: str = DEFAULT_READING) -> tuple[np.ndarray, np.ndarray]:
+    """What the learned task deploys from eq. 9's K (module doc), each block scaled to the
+    defaults' geometric mean: ``eq9`` its diagonal as it is; ``sqrt`` the square root of the
+    diagonal (pushes of isotropic spread on a stiffness K give displacements of covariance
+    ~ K^-2, so eq. 9's ratios are the stiffness's squared and their roots are its own)."""
+    if reading not in READINGS:
+        raise LearnError(f"reading must be one of {', '.join(READINGS)}, got {reading!r}")
+    d = np.diag(rs.K).astype(float)
+    return _scaled(np.sqrt(d) if reading == "sqrt" else d)
+
+
+def pooled_displacements(demos) -> np.ndarray:
+    """(N, 6) every demonstration's tracked poses as displacements about its first pose (m, deg)."""
+    from knowexec.learners.object_stiffness import displacements
+
+    return np.concatenate([displacements(_poses(d), reference="first").values for d in demos])
+
+
+def fit_demo_workspace(demos, seed: int = 0):
+    """Eq. 10's workspace (``learners.object_stiffness.fit_workspace``) on the demonstrated
+    displacements (each about its first pose), fitted in those 6-D displacements."""
+    from knowexec.learners.object_stiffness import StiffnessError, fit_workspace
+
+    try:
+        return fit_workspace(pooled_displacements(demos), seed=seed)
+    except StiffnessError as exc:
+        raise LearnError(f"eq. 10's workspace: {exc}") from None
+
+
+def task_documents(name: str, k_t: np.ndarray, k_r: np.ndarray, hold: float = 20.0, *, obj: str = GLASS,
+                   perturb_start: float = PERTURB_START, perturb_end: float | None = None, perturb_seed: int = 0,
+                   perturb_force: float = 2.0, perturb_torque: float = 0.04, grasp_seed: int = 0,
+                   table_size: int = GRASP_TABLE_SIZE,
+                   grasp_stiffness: float = 80.0, lift: float = 0.05,
+                   workspace: str | None = None, workspace_gain: float | None = None) -> list[dict]:
+    """The learned task spec and its object's spec (one YAML file): ``hfts_grasp`` (Alg. 1 from
+    ``grasp_seed``), then ``object_impedance`` with the diagonal ``k_t``, ``k_r`` in the object's
+    frame for ``hold`` s while the second person perturbs it from ``perturb_start`` to
+    ``perturb_end`` (world time, s; default ``perturb_start + hold - 1``). ``workspace``: the
+    folder (relative to the YAML) of eq. 10's workspace model, referenced by the hold segment
+    (modeltype ``object_workspace``) with ``workspace_gain`` (None: the primitive's default).
+    The demonstrator runs the same documents with its own stiffness (``impedance_demos``)."""
     def identity() -> list[list[int]]:          # a fresh list each time: no YAML anchors
         return [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
 
+    end = perturb_start + hold - 1.0 if perturb_end is None else perturb_end
+    hold_params = {"grasp_stiffness": [float(grasp_stiffness)] * 3, "palm_displacement": [0.0, 0.0, float(lift)],
+                   "object_stiffness": [round(float(v), 3) for v in k_t],
+                   "object_rotational_stiffness": [round(float(v), 5) for v in k_r],
+                   "stiffness_frame": "object"}
+    hold_segment = {"id": 2, "object": obj, "primitive": "object_impedance", "attractor": identity(),
+                    "threshold": 0.01, "stop": {"elapsed": {"seconds": float(hold)}},
+                    "abort": {"object_dropped": {"object": obj, "distance": 0.03, "after": 1.0}},
+                    "timeout": float(hold) + 5.0, "parameters": hold_params}
+    if workspace is not None:
+        # the workspace's reference: the held object's pose just before the pushes (the grasp ends ~2 s in)
+        hold_params["workspace_reference_after"] = round(max(1.0, float(perturb_start) - 2.5), 3)
+        if workspace_gain is not None:
+            hold_params["workspace_gain"] = float(workspace_gain)
+        def io() -> dict:                       # fresh each time: no YAML anchors
+            return {"input": {"type": "Displacement", "dim": ["tx", "ty", "tz", "rx", "ry", "rz"]},
+                    "output": {"type": "Likelihood", "dim": ["p"]}}
+        hold_segment["model"] = [{"modeltype": WORKSPACE_MODELTYPE, "modelfile": [
+            {"name": f"{workspace}/gmm.txt", **io()}, {"name": f"{workspace}/workspace.json", **io()}]}]
     task = {
-        "task": name, "name": [glass], "world": "grasp_table", "robot": "allegro", "sequence": [1, 2],
-        "initial_state": {glass: {"perturb_start": 5.0, "perturb_end": 5.0 + hold - 1.0, "perturb_force": 2.0,
-                                  "perturb_torque": 0.04, "perturb_seed": 0}},
+        "task": name, "name": [obj], "world": "grasp_table", "robot": "allegro", "sequence": [1, 2],
+        "initial_state": {obj: {"perturb_start": float(perturb_start), "perturb_end": float(end),
+                                "perturb_force": float(perturb_force), "perturb_torque": float(perturb_torque),
+                                "perturb_seed": int(perturb_seed)}},
         "segments": [
-            {"id": 1, "object": glass, "primitive": "hfts_grasp", "attractor": identity(), "threshold": 0.01,
+            {"id": 1, "object": obj, "primitive": "hfts_grasp", "attractor": identity(), "threshold": 0.01,
              "stop": {"all": [{"fingertips_touching": {"count": 3, "force": 0.3}}, {"elapsed": {"seconds": 2.0}}]},
-             "timeout": 10, "parameters": {"seed": 0, "max_runs": 10}},
-            {"id": 2, "object": glass, "primitive": "object_impedance", "attractor": identity(), "threshold": 0.01,
-             "stop": {"elapsed": {"seconds": hold}},
-             "abort": {"object_dropped": {"object": glass, "distance": 0.03, "after": 1.0}},
-             "timeout": hold + 5.0,
-             "parameters": {"grasp_stiffness": [80.0, 80.0, 80.0], "palm_displacement": [0.0, 0.0, 0.05],
-                            "object_stiffness": [round(float(v), 3) for v in k_t],
-                            "object_rotational_stiffness": [round(float(v), 5) for v in k_r],
-                            "stiffness_frame": "object"}},
+             "timeout": 10, "parameters": {"seed": int(grasp_seed), "max_runs": 10, "table_size": int(table_size)}},
+            hold_segment,
         ],
     }
-    obj = {"object": glass, "kind": "rigid", "mesh": glass}
-    return [obj, task]
+    return [{"object": obj, "kind": "rigid", "mesh": obj}, task]
 
 
 def learn_robust_grasp(request: LearnRequest) -> LearnOutcome:
@@ -109,20 +175,42 @@ def learn_robust_grasp(request: LearnRequest) -> LearnOutcome:
     for d in demos:
         request.say(f"read {d.name} ({d.n_samples} tracked poses)")
     rs = pooled_stiffness(demos)
-    k_t, k_r = scaled_diagonal(rs.K)
+    k9_t, k9_r = scaled_diagonal(rs.K)
+    k_t, k_r = deployed_diagonal(rs)
+    t1 = time.perf_counter()
+    ws = fit_demo_workspace(demos)
+    t2 = time.perf_counter()
     out = Path(request.out)
     (out / "models").mkdir(parents=True, exist_ok=True)
     model = out / "models" / "relative_stiffness.json"          # eq. 9's, in the learners' own format
     model.write_text(rs.to_json() + "\n")
+    ws_dir = ws.save(out / WORKSPACE_DIR)
+    grasp = _demonstrated_grasp(demos)
     task_file = out / f"{request.task_name}.yaml"
-    task_file.write_text("# Learned by `knowexec learn robust_grasp_glass` (Appendix C, eq. 9).\n"
-                         + yaml.safe_dump_all(task_documents(request.task_name, k_t, k_r), sort_keys=False))
+    task_file.write_text("# Learned by `knowexec learn robust_grasp_glass` (Appendix C, eqs. 9-10): the object\n"
+                         f"# stiffness is the {DEFAULT_READING} reading of eq. 9's diagonal (learn_impedance's doc).\n"
+                         + yaml.safe_dump_all(task_documents(request.task_name, k_t, k_r, grasp_seed=grasp,
+                                                             workspace=WORKSPACE_DIR), sort_keys=False))
     translational, rotational = rs.ordering()                    # scaling a block keeps its order
     summary = [f"eq. 9 over {len(demos)} demonstration(s), {rs.n_used} tracked poses",
-               "translational stiffness (N/m, the glass's frame): "
-               + ", ".join(f"{d} {v:.0f}" for d, v in zip(DIRECTIONS[:3], k_t)) + f"  ({translational})",
-               "rotational stiffness (N m/rad): "
-               + ", ".join(f"{d} {v:.3f}" for d, v in zip(DIRECTIONS[3:], k_r)) + f"  ({rotational})",
-               "seed (Fig. 6, the glass): k_tx < k_tz < k_ty; k_rx ~ k_rz < k_ry"]
-    return LearnOutcome(task_file=task_file, files=[task_file, model], summary=summary,
-                        timings={"eq. 9": time.perf_counter() - t0})
+               "eq. 9's translational stiffness (N/m, the glass's frame): "
+               + ", ".join(f"{d} {v:.0f}" for d, v in zip(DIRECTIONS[:3], k9_t)) + f"  ({translational})",
+               "eq. 9's rotational stiffness (N m/rad): "
+               + ", ".join(f"{d} {v:.3f}" for d, v in zip(DIRECTIONS[3:], k9_r)) + f"  ({rotational})",
+               "seed (Fig. 6, the glass): k_tx < k_tz < k_ty; k_rx ~ k_rz < k_ry",
+               f"deployed ({DEFAULT_READING} of eq. 9's ratios): translational "
+               + ", ".join(f"{v:.0f}" for v in k_t) + " N/m, rotational " + ", ".join(f"{v:.3f}" for v in k_r)
+               + " N m/rad",
+               f"eq. 10's workspace: {ws.gmm.n_components} Gaussian(s), 2-sigma threshold {ws.log_threshold:.2f} "
+               f"-> {ws_dir.relative_to(out)}"]
+    return LearnOutcome(task_file=task_file, files=[task_file, model, ws_dir / "gmm.txt", ws_dir / "workspace.json"],
+                        summary=summary, timings={"eq. 9": t1 - t0, "eq. 10": t2 - t1})
+
+
+def _demonstrated_grasp(demos) -> int:
+    """The hfts_grasp seed the demonstrations held (their metadata), so the run plans the same grasp."""
+    seeds = {int(((d.metadata.get("world") or {}).get("grasp") or {}).get("hfts_seed", 0)) for d in demos}
+    if len(seeds) != 1:
+        raise LearnError(f"the demonstrations held different grasps (hfts_grasp seeds {sorted(seeds)}); "
+                         "learn from demonstrations of one grasp")
+    return seeds.pop()

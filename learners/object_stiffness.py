@@ -58,6 +58,7 @@ import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -380,15 +381,20 @@ class Workspace:
         ref_r = Rotation.from_quat(self.reference[3:]).as_matrix()
         return _relative(p, r, self.reference[:3], ref_r)
 
+    @cached_property
+    def _precisions(self) -> tuple[np.ndarray, np.ndarray]:
+        """(K, D, D) precisions and (K,) log(pi_k) - (log det Sigma_k + D log 2 pi) / 2, once
+        (a controller queries the workspace every tick)."""
+        g = self.gmm
+        _, logdet = np.linalg.slogdet(g.covariances)
+        return np.linalg.inv(g.covariances), np.log(g.priors) - 0.5 * (logdet + g.dim * math.log(2 * math.pi))
+
     def _components(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M, K) log(pi_k N(z; mu_k, Sigma_k)) and (K, D, D) precisions."""
-        g = self.gmm
-        prec = np.linalg.inv(g.covariances)
-        _, logdet = np.linalg.slogdet(g.covariances)
-        diff = z[:, None, :] - g.means[None, :, :]                       # (M, K, D)
+        prec, const = self._precisions
+        diff = z[:, None, :] - self.gmm.means[None, :, :]                # (M, K, D)
         maha = np.einsum("mki,kij,mkj->mk", diff, prec, diff)
-        d = z.shape[1]
-        return np.log(g.priors)[None] - 0.5 * (maha + logdet[None] + d * math.log(2 * math.pi)), prec
+        return const[None] - 0.5 * maha, prec
 
     def _loglik_z(self, z: np.ndarray) -> np.ndarray:
         comp, _ = self._components(z)
@@ -442,6 +448,41 @@ class Workspace:
         u = g / self.scale                                               # S^-1 g
         out = k + gain * s * k_g * np.outer(u, u)
         return 0.5 * (out + out.T)
+
+    def stiffener(self, K: Any, gain: float = 1.0):
+        """``stiffening`` for a controller: K and gain checked once, then ``at(x) -> (K', s)``
+        for one 6-D displacement x (m, deg) in one pass over the mixture (~20 us; the same
+        numbers as ``stiffening`` and ``ramp``)."""
+        k = self._check_k(K, gain)
+        prec, const = self._precisions
+        means, center, scale = self.gmm.means, self.center, self.scale
+        kz = k * np.outer(scale, scale)
+        floor, mean_k = 1e-12 * max(float(np.trace(kz)), 1e-300), float(np.trace(kz)) / 6.0
+        span, inner, lognorm = self.log_inner - self.log_threshold, self.log_inner, float(np.sum(np.log(scale)))
+
+        def at(x: np.ndarray) -> tuple[np.ndarray, float]:
+            z = (np.asarray(x, dtype=float) - center) / scale
+            diff = z[None, :] - means                                      # (K, D)
+            pd = np.einsum("kij,kj->ki", prec, diff)
+            comp = const - 0.5 * np.einsum("ki,ki->k", diff, pd)
+            top = float(comp.max())
+            w = np.exp(comp - top)
+            ll = top + math.log(float(w.sum())) - lognorm
+            u = min(1.0, max(0.0, (inner - ll) / span))
+            s = u * u * (3.0 - 2.0 * u)
+            if s == 0.0:
+                return k, 0.0
+            g = -(w[:, None] * pd).sum(axis=0) / float(w.sum())
+            norm = float(np.linalg.norm(g))
+            if norm < 1e-12:
+                return k, s
+            g /= norm
+            k_g = float(g @ kz @ g)
+            if k_g <= floor:
+                k_g = mean_k
+            v = g / scale
+            return k + gain * s * k_g * np.outer(v, v), s
+        return at
 
     def stiffening_uniform(self, x: Any, K: Any, gain: float = 1.0, *, quaternion: str = "xyzw") -> np.ndarray:
         """The seed's alternative, raising alpha: K' = (1 + gain s) K, the same in every direction."""

@@ -44,13 +44,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numba
 import numpy as np
 
 from knowexec.primitives.base import HAND_JOINTS, ResolvedSegment
-from knowexec.transforms import rotation_error
+from knowexec.transforms import matrix_to_rpy, rotation_error
 from knowexec.world.interface import Command, Observation, Panel
 
 N_TIPS = 3
@@ -65,7 +66,19 @@ PANELS = (Panel("fingertip distance |dp_i| and rest length L_i (m)",
 
 
 class ObjectImpedanceError(ValueError):
-    """A world or grasp the controller cannot work with (names what is missing)."""
+    """A world or grasp the controller cannot work with (names what is missing; ``field``: the
+    spec's field at fault, when it is one)."""
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+#: The segment model eq. 10's workspace comes in (``learners.object_stiffness.Workspace``'s folder).
+WORKSPACE_MODELTYPE = "object_workspace"
+#: With ``stiffness_frame: object``: the held object's displacement about the workspace reference
+#: (its frame; mm, deg as roll-pitch-yaw; NaN before the reference is taken) and eq. 10's ramp s.
+OBJECT_SIGNALS = ("obj_dx", "obj_dy", "obj_dz", "obj_droll", "obj_dpitch", "obj_dyaw", "workspace_s")
 
 
 # ----------------------------------------------------------------------------- the formulas
@@ -238,6 +251,10 @@ class ObjectImpedanceParameters:
     stiffness_frame: str = "vf"              # where 3-number stiffnesses are diagonal: "vf" (the virtual
                                              # frame at the start) or "object" (the object's own axes then,
                                              # as perception gave them: what eq. 9 learns from tracking)
+    workspace_gain: float = 1.0              # eq. 10 (a segment model of modeltype object_workspace): the
+                                             # stiffness along the way back is x(1 + gain) at the 2-sigma boundary
+    workspace_reference_after: float = 2.5   # s into the segment: the held object's pose then (palm frame) is
+                                             # the workspace's reference x_r (the lift done, the grasp settled)
 
     def __post_init__(self) -> None:
         if len(self.grasp_stiffness) != N_TIPS:
@@ -260,6 +277,8 @@ class ObjectImpedanceParameters:
         for n in ("grasp_damping", "object_damping", "object_rotational_damping", "finger_damping"):
             _finite(n, getattr(self, n))
         _finite("max_torque", self.max_torque, strict=True)
+        _finite("workspace_gain", self.workspace_gain)
+        _finite("workspace_reference_after", self.workspace_reference_after)
         if self.stiffness_frame not in STIFFNESS_FRAMES:
             raise ValueError(f"stiffness_frame must be one of {', '.join(STIFFNESS_FRAMES)}, got {self.stiffness_frame!r}")
         if len(self.palm_displacement) != 3 or not all(math.isfinite(v) for v in self.palm_displacement):
@@ -289,11 +308,13 @@ class ImpedanceState:
 def object_impedance_torques(model: Any, q: np.ndarray, dq: np.ndarray, params: ObjectImpedanceParameters,
                              stiffness: np.ndarray, rest: np.ndarray, reference: tuple[np.ndarray, np.ndarray],
                              chains: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                             gain_frame: np.ndarray | None = None) -> ImpedanceState:
+                             gain_frame: np.ndarray | None = None,
+                             gains: tuple[np.ndarray, np.ndarray] | None = None) -> ImpedanceState:
     """The finger torques of one tick (module doc), palm frame: ``stiffness`` the K_i, ``rest``
     the L_i, ``reference`` the VF pose (origin, rotation) the object impedance holds; the
     other gains from ``params``; ``gain_frame``: the axes 3-number object stiffnesses are
-    diagonal in (palm frame; None: the reference VF's)."""
+    diagonal in (palm frame; None: the reference VF's); ``gains``: the (3, 3) K_t and K_r
+    themselves in the palm frame (eq. 10's stiffened ones), instead of the parameters'."""
     p = params
     tips, jac = fingertips_and_jacobians(model, q, chains)      # (3, 3), (3, 3, 4)
     tip_v = np.einsum("fkj,fj->fk", jac, np.asarray(dq).reshape(N_TIPS, 4))
@@ -302,13 +323,37 @@ def object_impedance_torques(model: Any, q: np.ndarray, dq: np.ndarray, params: 
                            length_rates(tips, tip_v), p.grasp_damping)
     x_r, r_r = reference
     frame = r_r if gain_frame is None else gain_frame
-    f_o = axis_gains(p.object_stiffness, frame) @ (x_r - origin) - p.object_damping * tip_v.mean(axis=0)  # eq. 4
-    t_o = (axis_gains(p.object_rotational_stiffness, frame) @ rotation_error(r_r, rot)
+    k_t, k_r = ((axis_gains(p.object_stiffness, frame), axis_gains(p.object_rotational_stiffness, frame))
+                if gains is None else gains)
+    f_o = k_t @ (x_r - origin) - p.object_damping * tip_v.mean(axis=0)                                # eq. 4
+    t_o = (k_r @ rotation_error(r_r, rot)
            - p.object_rotational_damping * vf_angular_velocity(tips, tip_v))
     manip = distribute_wrench(tips, f_o, t_o)
     tau = finger_torques(jac, spring + manip) - p.finger_damping * np.asarray(dq)                    # eq. 6
     tau = np.clip(tau, -p.max_torque, p.max_torque)
     return ImpedanceState(origin, rot, fingertip_distances(tips, origin), spring, manip, tau)
+
+
+def workspace_of(segment: ResolvedSegment) -> Any:
+    """The segment's eq. 10 workspace (``learners.object_stiffness.Workspace``) from its model of
+    modeltype ``object_workspace`` (the folder of its files), or None without one;
+    ObjectImpedanceError naming the ``model`` field if it cannot be read."""
+    from knowexec.learners.object_stiffness import StiffnessError, Workspace
+
+    models = [m for m in segment.models if getattr(m, "modeltype", None) == WORKSPACE_MODELTYPE]
+    if not models:
+        return None
+    form = (f"model: [{{modeltype: {WORKSPACE_MODELTYPE}, modelfile: [{{name: DIR/gmm.txt, ...}}, "
+            "{name: DIR/workspace.json, ...}]}]; `knowexec learn robust_grasp_glass` writes DIR")
+    if len(models) != 1 or not models[0].modelfile:
+        raise ObjectImpedanceError(f"segment {segment.id:g}: object_impedance takes one model of modeltype "
+                                   f"{WORKSPACE_MODELTYPE} ({form}); got {len(models)}", field="model")
+    folder = Path(models[0].modelfile[0].path).parent
+    try:
+        return Workspace.load(folder)
+    except (StiffnessError, OSError, KeyError, TypeError, ValueError) as exc:
+        raise ObjectImpedanceError(f"segment {segment.id:g}: model {WORKSPACE_MODELTYPE} ({folder}): {exc}; {form}",
+                                   field="model") from None
 
 
 class ObjectImpedance:
@@ -321,14 +366,21 @@ class ObjectImpedance:
     signals = SIGNALS
     plot_panels = PANELS
 
-    def __init__(self, params: ObjectImpedanceParameters = ObjectImpedanceParameters()) -> None:
+    def __init__(self, params: ObjectImpedanceParameters = ObjectImpedanceParameters(), workspace: Any = None) -> None:
+        if workspace is not None and params.stiffness_frame != "object":
+            raise ObjectImpedanceError(f"{self.name}: a workspace model (eq. 10) needs stiffness_frame: object "
+                                       f"(it is learned in the object's frame), got {params.stiffness_frame!r}",
+                                       field="parameters.stiffness_frame")
         self.params = params
+        self.workspace = workspace
         self.stiffness = np.asarray(params.grasp_stiffness, dtype=float)
         self.state: ImpedanceState | None = None
+        if params.stiffness_frame == "object":          # the instance reports the held object too
+            self.signals = SIGNALS + OBJECT_SIGNALS
 
     @classmethod
     def from_segment(cls, segment: ResolvedSegment) -> "ObjectImpedance":
-        return cls(segment.parameters)
+        return cls(segment.parameters, workspace_of(segment))
 
     def set_stiffness(self, stiffness: Any) -> None:
         """Change the grasp stiffness K (N/m per fingertip) from the next tick on (adaptation)."""
@@ -362,12 +414,20 @@ class ObjectImpedance:
         self.stiffness = np.asarray(p.grasp_stiffness, dtype=float)
         start = np.asarray(hand.palm_pose, dtype=float).copy()
         self._gain_frame = None
+        self._t0, self._held_ref, self._disp, self._ramp = obs.t, None, np.full(6, np.nan), 0.0
+        self._k6 = None
         if p.stiffness_frame == "object":
             if len(obs.objects) != 1:
                 raise ObjectImpedanceError(f"{self.name}: stiffness_frame object needs the one object the hand holds "
                                            f"in the observation, got {len(obs.objects)}")
             (held,) = obs.objects.values()
             self._gain_frame = start[:3, :3].T @ np.asarray(held.pose, dtype=float)[:3, :3]   # object axes, palm frame
+            self._held = next(iter(obs.objects))
+            if self.workspace is not None:                # eq. 10's K in its units (N/m, N m/deg), object frame
+                k_t, k_r = (np.broadcast_to(np.asarray(v, dtype=float), (3,))
+                            for v in (p.object_stiffness, p.object_rotational_stiffness))
+                self._k6 = np.diag(np.concatenate([k_t, k_r * (math.pi / 180.0)]))
+                self._stiffen = self.workspace.stiffener(self._k6, p.workspace_gain)
         self._palm_target = start.copy()
         self._palm_target[:3, 3] += np.asarray(p.palm_displacement, dtype=float)
         self._palm = start
@@ -376,11 +436,41 @@ class ObjectImpedance:
 
     def update(self, obs: Observation) -> Command:
         hand = obs.hand
+        gains = None
+        if self.params.stiffness_frame == "object":
+            self._track(obs)
+            if self._k6 is not None and self._held_ref is not None:
+                gains = self._stiffened()
         self.state = object_impedance_torques(hand.model, hand.q, hand.dq, self.params, self.stiffness,
-                                              self.rest, self.reference, self._chains, self._gain_frame)
+                                              self.rest, self.reference, self._chains, self._gain_frame, gains)
         self._palm = np.asarray(hand.palm_pose, dtype=float)
         self._internals = self._signals()
         return Command(hand_torques=self.state.torques, hand_pose=self._palm_target)
+
+    def _track(self, obs: Observation) -> None:
+        """The held object's displacement about the workspace reference: its pose in the palm
+        frame ``workspace_reference_after`` s into the segment (the object goes where the palm goes)."""
+        held = obs.objects.get(self._held)
+        if held is None:
+            return
+        palm = np.asarray(obs.hand.palm_pose, dtype=float)
+        in_palm = np.linalg.inv(palm) @ np.asarray(held.pose, dtype=float)
+        if self._held_ref is None:
+            if obs.t - self._t0 < self.params.workspace_reference_after - 1e-9:
+                return
+            self._held_ref = in_palm
+        ref = self._held_ref
+        rel = ref[:3, :3].T @ in_palm[:3, :3]
+        self._disp = np.concatenate([ref[:3, :3].T @ (in_palm[:3, 3] - ref[:3, 3]),
+                                     np.degrees(matrix_to_rpy(rel))])          # eq. 9 / 10's units: m, deg
+
+    def _stiffened(self) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 10: K raised along the log-likelihood's gradient as the object nears the 2-sigma
+        boundary (``Workspace.stiffening``), the translational and rotational blocks of it
+        (their cross terms dropped: each block of a PSD K stays PSD) back in the palm frame."""
+        k6, self._ramp = self._stiffen(self._disp)
+        f = self._gain_frame
+        return f @ k6[:3, :3] @ f.T, f @ (k6[3:, 3:] * (180.0 / math.pi)) @ f.T
 
     def _signals(self) -> dict[str, float]:
         s = self.state
@@ -388,7 +478,10 @@ class ObjectImpedance:
         spring = self.stiffness * (dist - self.rest)
         world = self._palm[:3, :3] @ origin + self._palm[:3, 3]
         values = (*self.stiffness, *self.rest, *world, *dist, *spring)
-        return dict(zip(SIGNALS, (float(v) for v in values)))
+        if self.params.stiffness_frame == "object":
+            d = getattr(self, "_disp", np.full(6, np.nan))
+            values = (*values, *(1e3 * d[:3]), *d[3:], getattr(self, "_ramp", 0.0))
+        return dict(zip(self.signals, (float(v) for v in values)))
 
     def internals(self) -> dict[str, float]:
         return self._internals

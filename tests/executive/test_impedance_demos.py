@@ -66,8 +66,9 @@ def test_learn_turns_the_demonstrations_into_a_task_with_the_glass_stiffness(rec
     k_t, k_r = np.array(hold["object_stiffness"]), np.array(hold["object_rotational_stiffness"])
     assert np.exp(np.log(k_t).mean()) == pytest.approx(400.0, rel=1e-3)   # alpha: the controller's default's scale
     assert np.exp(np.log(k_r).mean()) == pytest.approx(0.3, rel=1e-3)
-    # the gains are eq. 9's diagonal, computed here from the displacements with numpy alone:
-    # the inverse of their second moment about the first pose, each block scaled, deg -> rad
+    # the gains are the square roots of eq. 9's diagonal (learn_impedance's sqrt reading), computed
+    # here from the displacements with numpy alone: the inverse of their second moment about the
+    # first pose, each block scaled, deg -> rad
     from knowexec.knowledge.demos import read_demonstration
     from knowexec.learners.object_stiffness import displacements
     from knowexec.transforms import rpy_to_matrix
@@ -78,9 +79,18 @@ def test_learn_turns_the_demonstrations_into_a_task_with_the_glass_stiffness(rec
     d = displacements(poses, reference="first").values
     k = np.diag(np.linalg.inv(d.T @ d / len(d)))
     t, r = k[:3], k[3:] * 180.0 / np.pi
-    np.testing.assert_allclose(k_t / k_t[0], t / t[0], rtol=1e-3)
-    np.testing.assert_allclose(k_r / k_r[0], r / r[0], rtol=1e-2)
+    np.testing.assert_allclose(k_t / k_t[0], np.sqrt(t / t[0]), rtol=1e-3)
+    np.testing.assert_allclose(k_r / k_r[0], np.sqrt(r / r[0]), rtol=1e-2)
     assert (out / "models" / "relative_stiffness.json").is_file()
+    # eq. 9 itself is what the learner reports, in its own file
+    from knowexec.learners.object_stiffness import RelativeStiffness
+
+    rs = RelativeStiffness.from_json((out / "models" / "relative_stiffness.json").read_text())
+    np.testing.assert_allclose(np.diag(rs.K)[:3] / rs.K[0, 0], t / t[0], rtol=1e-6)
+    # eq. 10's workspace is written beside it and referenced by the hold segment
+    (model,) = task["segments"][1]["model"]
+    assert model["modeltype"] == "object_workspace"
+    assert all((out / f["name"]).is_file() for f in model["modelfile"])
 
 
 def test_the_grasp_table_perturbation_is_checked_at_validate(tmp_path, capsys, monkeypatch):
