@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from knowexec.knowledge.errors import SpecError
 from knowexec.knowledge.gmm import GaussianMixtureFile, read_lasa_gmm, write_lasa_gmm
 from knowexec.learners.gmm import FitError, fit_gmm
 from knowexec.transforms import RIGID_TOL, matrix_to_rpy
@@ -536,15 +537,25 @@ class Workspace:
         except (OSError, json.JSONDecodeError) as exc:
             raise StiffnessError(f"{d / WORKSPACE_FILE}: cannot read the workspace ({exc}); save it with "
                                  "Workspace.save") from None
-        if meta.get("format") != FORMAT_WORKSPACE:
-            raise StiffnessError(f"{d / WORKSPACE_FILE}: format {meta.get('format')!r}, expected {FORMAT_WORKSPACE!r}")
-        gmm = read_lasa_gmm(d / meta["gmm"])
-        if gmm.dim != 6:
-            raise StiffnessError(f"{d / meta['gmm']}: the GMM has {gmm.dim} dimensions, a workspace has 6")
-        ref = meta.get("reference")
-        return cls(gmm, np.asarray(meta["center"], dtype=float), np.asarray(meta["scale"], dtype=float),
-                   float(meta["log_threshold"]), float(meta["log_inner"]), float(meta["coverage"]),
-                   None if ref is None else np.asarray(ref["position"] + ref["quaternion_xyzw"], dtype=float))
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT_WORKSPACE:
+            got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+            raise StiffnessError(f"{d / WORKSPACE_FILE}: format {got!r}, expected {FORMAT_WORKSPACE!r}; save it "
+                                 "with Workspace.save")
+        try:
+            gmm = read_lasa_gmm(d / meta["gmm"])
+            ref = meta.get("reference")
+            out = cls(gmm, np.asarray(meta["center"], dtype=float), np.asarray(meta["scale"], dtype=float),
+                      float(meta["log_threshold"]), float(meta["log_inner"]), float(meta["coverage"]),
+                      None if ref is None else np.asarray(ref["position"] + ref["quaternion_xyzw"], dtype=float))
+        except StiffnessError:
+            raise
+        except (KeyError, TypeError, ValueError, OSError, SpecError) as exc:
+            raise StiffnessError(f"{d}: the workspace cannot be read ({type(exc).__name__}: {exc}); save it with "
+                                 "Workspace.save") from None
+        if gmm.dim != 6 or out.center.shape != (6,) or out.scale.shape != (6,) or np.any(out.scale <= 0):
+            raise StiffnessError(f"{d}: a workspace has a 6-D GMM and 6 centres and scales > 0 (got a {gmm.dim}-D "
+                                 f"GMM, {out.center.size} centres, {out.scale.size} scales)")
+        return out
 
 
 def fit_workspace(samples: Any, *, x_r: Any = None, reference: str = "first", quaternion: str = "xyzw",

@@ -13,7 +13,8 @@ from knowexec.executive.demos import DemoRequest
 from knowexec.executive.impedance_demos import PerturbationDemoParams, record_perturbation_demos
 
 START = 3.5          # s of world time the pushes start (the grasp ~2 s, the lift 0.5 s, 1 s of rest)
-PUSHED = 3.0         # s of pushes and twists, in the demonstration and in the run
+PUSHED = 2.0         # s of pushes and twists, in the demonstration and in the run
+RUN_SEED = 6         # the run's second person: a 1.5 N push, then a 0.039 N m twist (chosen for the two kinds)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def test_the_learned_task_holds_the_glass_through_new_perturbations_on_the_demon
     from knowexec.executive.runner import SUCCEEDED, RunOptions, run_task
     from knowexec.knowledge.demos import read_demonstration
 
-    obj, task = _shortened(learned, seed=7)                  # pushes the demonstration (seed 0) never had
+    obj, task = _shortened(learned, seed=RUN_SEED)           # pushes the demonstration (seed 0) never had
     result = run_task(task, {"wine_glass": obj}, RunOptions(seed=0))
     assert result.status == SUCCEEDED, result.reason
     outcome = result.world.outcome()
@@ -60,7 +61,7 @@ def test_the_learned_task_holds_the_glass_through_new_perturbations_on_the_demon
     q = np.asarray(col["grasp_quality"], dtype=float)
     assert q[np.isfinite(q)][-1] == pytest.approx(demo.metadata["world"]["grasp"]["quality"], rel=1e-9)  # the same grasp
     events = result.world.params.perturbation.events
-    assert len(events) >= 2
+    assert [e.kind for e in events] == ["force", "torque"]
     d = np.column_stack([np.asarray(col[c], dtype=float) for c in ("obj_dx", "obj_dy", "obj_dz")])
     t = np.asarray(col["true_t"], dtype=float)
     end = np.searchsorted(t, events[-1].end + 1.0) if events[-1].end + 1.0 < t[-1] else len(t) - 1

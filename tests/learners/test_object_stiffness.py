@@ -367,3 +367,20 @@ def test_workspace_on_poses_and_files(tmp_path, workspace: osf.Workspace) -> Non
         osf.fit_workspace(d[:20])
     with pytest.raises(osf.StiffnessError, match="never moves along ry"):
         osf.fit_workspace(np.column_stack([d[:, :4], np.zeros(len(d)), d[:, 5]]))
+
+
+def test_the_controllers_stiffener_gives_stiffening_and_ramp(workspace: osf.Workspace) -> None:
+    # the one-pass form object_impedance calls every tick: the same numbers as stiffening/ramp
+    k = np.diag(GLASS)
+    at = workspace.stiffener(k, gain=1.5)
+    rng = np.random.default_rng(3)
+    ramps = []
+    for _ in range(50):
+        x = workspace.center + workspace.scale * rng.normal(size=6) * rng.uniform(0.0, 2.0)
+        k2, s = at(x)
+        np.testing.assert_allclose(k2, workspace.stiffening(x, k, gain=1.5), rtol=1e-9, atol=1e-12 * np.max(k))
+        assert s == pytest.approx(workspace.ramp(x)[0], abs=1e-12)
+        ramps.append(s)
+    assert min(ramps) == 0.0 and max(ramps) == pytest.approx(1.0)       # both ends of the ramp were visited
+    with pytest.raises(osf.StiffnessError, match="gain"):
+        workspace.stiffener(k, gain=-1.0)

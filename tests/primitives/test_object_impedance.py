@@ -314,3 +314,37 @@ def test_the_object_stiffness_may_be_diagonal_in_the_object_frame():
         ObjectImpedanceParameters(object_stiffness=(1.0, 2.0))
     with pytest.raises(ValueError, match=r"object_rotational_stiffness\[1\]"):
         ObjectImpedanceParameters(object_rotational_stiffness=(0.1, -1.0, 0.1))
+
+
+def test_the_workspace_needs_the_object_frame_and_its_gain_is_checked(tmp_path):
+    # eq. 10's workspace is learned in the object's frame: a VF-frame controller refuses it
+    from types import SimpleNamespace
+
+    from knowexec.learners.object_stiffness import fit_workspace
+    from knowexec.primitives.object_impedance import WORKSPACE_MODELTYPE, workspace_of
+
+    with pytest.raises(ValueError, match="workspace_gain"):
+        ObjectImpedanceParameters(workspace_gain=-1.0)
+    samples = np.random.default_rng(0).normal(size=(500, 6)) * np.array([1e-3] * 3 + [1.0] * 3)
+    fit_workspace(samples, max_components=1).save(tmp_path / "ws")
+    files = (SimpleNamespace(path=str(tmp_path / "ws" / "gmm.txt")), SimpleNamespace(path=str(tmp_path / "ws" / "workspace.json")))
+    seg = SimpleNamespace(id=2.0, models=(SimpleNamespace(modeltype=WORKSPACE_MODELTYPE, modelfile=files),))
+    ws = workspace_of(seg)
+    assert ws is not None and ws.gmm.dim == 6
+    assert workspace_of(SimpleNamespace(id=2.0, models=())) is None
+    with pytest.raises(ObjectImpedanceError, match="stiffness_frame: object") as info:
+        ObjectImpedance(ObjectImpedanceParameters(), ws)
+    assert info.value.field == "parameters.stiffness_frame"
+    prim = ObjectImpedance(ObjectImpedanceParameters(stiffness_frame="object"), ws)
+    assert prim.signals[-1] == "workspace_s" and "obj_dyaw" in prim.signals
+    assert "workspace_s" not in ObjectImpedance().signals                  # the VF-frame controller's are as before
+    (tmp_path / "ws" / "workspace.json").write_text("[]")
+    with pytest.raises(ObjectImpedanceError, match="object_workspace") as info:
+        workspace_of(seg)
+    assert info.value.field == "model"
+    (tmp_path / "ws" / "workspace.json").unlink()
+    fit_workspace(samples, max_components=1).save(tmp_path / "ws")
+    (tmp_path / "ws" / "gmm.txt").write_text("1 2 3\n")                    # a GMM file that does not parse
+    with pytest.raises(ObjectImpedanceError, match="gmm.txt") as info:
+        workspace_of(seg)
+    assert info.value.field == "model"
