@@ -161,7 +161,8 @@ def _parser() -> argparse.ArgumentParser:
                                   "goes to OUT/demo_NNN with plots/recording.png (cf. seed Figure 2.3) and "
                                   "plots/dough_evolution.png (Figure 2.1); the teacher's own phase labels go "
                                   "to ground_truth/, apart from what learners read.")
-    c.add_argument("task", metavar="TASK", help="the task to demonstrate (dough_rolling, robust_grasp_glass)")
+    c.add_argument("task", metavar="TASK", help="the task to demonstrate (dough_rolling, robust_grasp_glass, "
+                                                "bulb_replacement)")
     c.add_argument("--n", type=int, default=3, help="how many demonstrations (default 3)")
     c.add_argument("--out", type=Path, default=None, help="where they go (default ./demos/TASK)")
     c.add_argument("--seed", type=_seed, default=0, help="demonstration i uses seed SEED+i (dough, teacher, sensors)")
@@ -173,6 +174,9 @@ def _parser() -> argparse.ArgumentParser:
                         "kept in ground_truth/teacher.json, not in what learners read")
     c.add_argument("--seconds", type=float, default=None, metavar="S",
                    help="robust_grasp_glass: how long each demonstration perturbs the held glass (default 20)")
+    c.add_argument("--turns", type=float, default=None, metavar="T",
+                   help="bulb_replacement: how many turns out of its socket the bulb starts (default: the "
+                        "knowledge base's bulb, 1)")
     c.add_argument("--overwrite", action="store_true", help="replace demonstration folders that exist")
     c.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     c.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -710,7 +714,7 @@ def _demo_record(args: argparse.Namespace) -> int:
         obj = kb.object(name) if name and name in {o["object"] for o in kb.objects()} else None
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     options = {"target_area": args.target_area, "max_rolls": args.max_rolls, "roll_axis": args.roll_axis,
-               "seconds": args.seconds}
+               "seconds": args.seconds, "turns": args.turns}
     request = DemoRequest(args.task, args.n, out, seed=args.seed, obj=obj, plots=not args.no_plots,
                           overwrite=args.overwrite, say=say, vocabulary=_vocabulary(args), options=options)
     try:

@@ -435,6 +435,28 @@ def _stable_below(args: Args) -> Check:
     return _HeldFor(unstable, duration, f"grasp log-likelihood < {value:g} for {duration:g} s")
 
 
+class _SignalAtLeast(Check):
+    """The primitive's signal ``signal`` at least ``value``."""
+
+    def __init__(self, signal: str, value: float, where: str):
+        self.signal, self.value, self.where = signal, value, where
+        self.text = f"{signal} >= {value:g}"
+
+    def __call__(self, obs, signals, command=None):
+        if self.signal not in signals:
+            raise ConditionError(f"{self.where}: signal_at_least watches {self.signal!r}, but this segment's "
+                                 "primitive reports no such signal")
+        return signals[self.signal] >= self.value
+
+    def explain(self, obs, signals, command=None):
+        return f"{self.text}: {signals.get(self.signal, float('nan')):g} now"
+
+
+def _signal_at_least(args: Args) -> Check:
+    _needs_signal(args, str(args["signal"]), f"the signal {args['signal']!r}")
+    return _SignalAtLeast(str(args["signal"]), float(args["value"]), args.ctx.where)
+
+
 class _FingertipsTouching(Check):
     """At least ``count`` fingertips in contact, each pressing at least ``force`` N."""
 
@@ -584,6 +606,11 @@ BUILTIN: Mapping[str, ConditionKind] = MappingProxyType({k.name: k for k in (
                                      Arg("after", _DURATION, default=0.0)),
                   "The object moved more than distance (m) in the hand (relative to the palm) since 'after' "
                   "seconds into the segment (default its start): it slipped out or fell.", _object_dropped),
+    ConditionKind("signal_at_least", (Arg("signal", name("the name of a signal the primitive reports"),
+                                          required=True),
+                                      Arg("value", number("a number"), required=True)),
+                  "The primitive's reported signal at least value (e.g. an algorithm's 'done' flag reaching 1); "
+                  "the segment's primitive must report it.", _signal_at_least),
     ConditionKind("stable_below", (Arg("log_likelihood", number("a log-likelihood (a number)"), required=True),
                                    Arg("for", _DURATION, default=0.0)),
                   "The primitive's grasp-stability log-likelihood below log_likelihood, held for 'for' "

@@ -187,8 +187,9 @@ def _record_dough(request: DemoRequest) -> list[DemoSummary]:
     from dataclasses import replace
 
     options = {k: v for k, v in (request.options or {}).items() if v is not None}
-    if "seconds" in options:
-        raise DemoSetupError("--seconds is for demonstrations of a fixed length (robust_grasp_glass); the dough "
+    if "seconds" in options or "turns" in options:
+        flag = "--seconds" if "seconds" in options else "--turns"
+        raise DemoSetupError(f"{flag} is another demonstrator's (robust_grasp_glass, bulb_replacement); the dough "
                              "teacher rolls until the target area or --max-rolls")
     for name, value in options.items():                  # each refusal names its flag
         try:
@@ -207,6 +208,12 @@ def _record_dough(request: DemoRequest) -> list[DemoSummary]:
         "" if r.reached_target else "stopped at the roll limit before the target area") for r in results]
 
 
+def _record_bulb(request: DemoRequest) -> list[DemoSummary]:
+    from .bulb_demos import record_bulb_demos               # the hand's: imported when asked for
+
+    return record_bulb_demos(request)
+
+
 def _record_perturbation(request: DemoRequest) -> list[DemoSummary]:
     from .impedance_demos import record_perturbation_demos     # the hand's: imported when asked for
 
@@ -220,6 +227,9 @@ DEMONSTRATORS: dict[str, Demonstrator] = {d.task: d for d in (
     Demonstrator("robust_grasp_glass", "grasp_table", None,
                  "the wine glass held in the hand while a second person pushes and twists it, tracked at "
                  "240 Hz (Appendix C, Section IV-A)", _record_perturbation),
+    Demonstrator("bulb_replacement", "bulb_socket", "bulb",
+                 "an E27 bulb turned into its socket with two fingertips, regrasping every turn, tracked at 240 Hz "
+                 "with the fingertips' forces (Appendix C, Section V-C)", _record_bulb),
 )}
 
 

@@ -201,6 +201,12 @@ def learn_robust_grasp_glass(request: LearnRequest) -> LearnOutcome:
     return learn_robust_grasp(request)
 
 
+def learn_bulb_replacement(request: LearnRequest) -> LearnOutcome:
+    from .learn_bulb import learn_bulb_replacement as learn    # the hand's: imported when asked for
+
+    return learn(request)
+
+
 #: The learners ``knowexec learn`` knows, by name (plugins add theirs: ``vocabulary.add_learner``).
 LEARNERS: dict[str, Learner] = {learner.name: learner for learner in (
     Learner("dough_rolling",
@@ -211,4 +217,8 @@ LEARNERS: dict[str, Learner] = {learner.name: learner for learner in (
             "the wine glass's relative object stiffness from perturbation demonstrations (Appendix C, eq. 9), "
             "held by the object-level impedance while a second person perturbs it",
             learn_robust_grasp_glass),
+    Learner("bulb_replacement",
+            "the bulb's variable impedance K(phi) from two-finger demonstrations (Appendix C, eqs. 13-14, Fig. 12), "
+            "run by Algorithm 1: turns with the learned constant stiffness until a fingertip slips, then four ramped",
+            learn_bulb_replacement),
 )}

@@ -52,12 +52,13 @@ GMM_SUFFIXES = (".gmm", ".txt")
 #: Object fields allowed per kind, beyond ``object`` and ``kind``. Fields that ObjectSpec has
 #: no attribute for go in ``extra``, as written: drawers/trays ``closing_contact`` {force (N),
 #: zone (m)}; dough ``volume`` (m^3), ``yield_pressure`` (Pa), ``viscosity`` (Pa*s/m, world.dough),
-#: ``initial_radius`` (m). A rigid object's ``mesh`` is ObjectSpec.mesh. Other keys are errors.
+#: ``initial_radius`` (m); a rigid bulb's ``thread`` {pitch, start_turns, ...} (world.bulb). A rigid
+#: object's ``mesh`` is ObjectSpec.mesh. Other keys are errors.
 KIND_FIELDS: dict[str, tuple[str, ...]] = {
     "drawer": ("pose", "mass", "load", "friction", "travel", "closing_contact"),
     "tray": ("pose", "mass", "load", "friction", "travel", "closing_contact"),
     "dough": ("pose", "mass", "volume", "yield_pressure", "viscosity", "initial_radius"),
-    "rigid": ("pose", "mass", "load", "mesh"),
+    "rigid": ("pose", "mass", "load", "mesh", "thread"),
 }
 _OBJECT_ATTRS = ("pose", "mass", "load", "friction", "travel", "mesh")
 

@@ -62,7 +62,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import lsq_linear, minimize
+from scipy.optimize import least_squares, lsq_linear, minimize
 
 from knowexec.knowledge.gmm import GaussianMixtureFile
 from knowexec.learners.gmm import FitError, fit_gmm
@@ -78,6 +78,7 @@ K_UPPER_SEED = 4e-3
 PHI_GRID = np.round(np.arange(0.30, 0.98 + 1e-9, 0.005), 6)
 FORMAT_PHASE = "knowexec.phase_stiffness/1"
 PHASES = ("reference", "measured")
+LOSSES = ("linear", "soft_l1")
 
 
 class ImpedanceError(FitError):
@@ -346,19 +347,29 @@ class PhaseStiffness:
 
 
 def hinge_fit(phi: np.ndarray, k: np.ndarray, grid: np.ndarray = PHI_GRID,
-              min_after: int = 3) -> tuple[float, float, float, float]:
-    """(phi_b, k_flat, slope, sse) of ``k = k_flat + slope max(0, phi - phi_b)``, both >= 0,
-    least squares for each phi_b of ``grid`` with at least ``min_after`` points beyond it."""
+              min_after: int = 3, loss: str = "linear") -> tuple[float, float, float, float]:
+    """(phi_b, k_flat, slope, cost) of ``k = k_flat + slope max(0, phi - phi_b)``, both >= 0,
+    fitted for each phi_b of ``grid`` with at least ``min_after`` points beyond it. ``loss``
+    "linear": least squares (``lsq_linear``, cost the squared error); "soft_l1": scipy's robust
+    loss at the scale of k's median absolute deviation (windows a step of the reference cut
+    through give k far off: they weigh as their distance, not its square), cost its sum."""
+    if loss not in LOSSES:
+        raise ImpedanceError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    scale = max(1.4826 * float(np.median(np.abs(k - np.median(k)))), 1e-12)
     best: tuple[float, float, float, float] | None = None
     for pb in np.asarray(grid, dtype=float):
         hinge = np.maximum(0.0, phi - pb)
         if np.count_nonzero(hinge > 0) < min_after or np.count_nonzero(hinge == 0) < min_after:
             continue
-        sol = lsq_linear(np.column_stack([np.ones_like(phi), hinge]), k, bounds=([0.0, 0.0], [np.inf, np.inf]),
-                         method="bvls")
-        sse = float(np.sum((k - sol.x[0] - sol.x[1] * hinge) ** 2))
-        if best is None or sse < best[3] - 1e-15 * max(sse, 1e-300):
-            best = (float(pb), float(sol.x[0]), float(sol.x[1]), sse)
+        a = np.column_stack([np.ones_like(phi), hinge])
+        sol = lsq_linear(a, k, bounds=([0.0, 0.0], [np.inf, np.inf]), method="bvls")
+        x, cost = sol.x, float(np.sum((k - a @ sol.x) ** 2))
+        if loss == "soft_l1":
+            fit = least_squares(lambda v: a @ v - k, np.maximum(x, 0.0), bounds=([0.0, 0.0], [np.inf, np.inf]),
+                                loss="soft_l1", f_scale=scale)
+            x, cost = fit.x, float(fit.cost)
+        if best is None or cost < best[3] - 1e-15 * max(cost, 1e-300):
+            best = (float(pb), float(x[0]), float(x[1]), cost)
     if best is None:
         raise ImpedanceError(f"no break point in the grid [{grid[0]:g}, {grid[-1]:g}] has {min_after} windows on "
                              "each side; record the whole task or give a wider grid")
@@ -367,10 +378,10 @@ def hinge_fit(phi: np.ndarray, k: np.ndarray, grid: np.ndarray = PHI_GRID,
 
 def fit_phase_stiffness(demos: Sequence[Sequence[ImpedanceWindow]], *, phase: str = "reference",
                         grid: Sequence[float] | np.ndarray = PHI_GRID, min_spread: float = 0.0,
-                        xr_components: int = 5, seed: int = 0) -> PhaseStiffness:
+                        xr_components: int = 5, seed: int = 0, loss: str = "linear") -> PhaseStiffness:
     """Fig. 12's model pooled over the windows of ``demos`` (one sequence of windows per
     demonstration, from ``fit_windows``; d = 1). ``min_spread`` (x's units) leaves out
-    windows too still to identify K."""
+    windows too still to identify K; ``loss``: the hinge fit's (``hinge_fit``)."""
     if phase not in PHASES:
         raise ImpedanceError(f"phase must be 'reference' (the seed's phi = Phi(x_r)) or 'measured', got {phase!r}")
     if not min_spread >= 0:
@@ -389,7 +400,8 @@ def fit_phase_stiffness(demos: Sequence[Sequence[ImpedanceWindow]], *, phase: st
                              "lower min_spread")
     phi = np.array([w.phi(phase) for w in rows])
     k = np.array([w.k for w in rows])
-    pb, k_flat, slope, sse = hinge_fit(phi, k, np.asarray(grid, dtype=float))
+    pb, k_flat, slope, _ = hinge_fit(phi, k, np.asarray(grid, dtype=float), loss=loss)
+    sse = float(np.sum((k - k_flat - slope * np.maximum(0.0, phi - pb)) ** 2))
     data = np.column_stack([phi, np.array([w.x_r for w in rows])])
     c, s = data.mean(axis=0), np.maximum(data.std(axis=0), 1e-12)
     gz = fit_gmm((data - c) / s, max_components=xr_components, seed=seed)   # standardised: reg_covar relative

@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Any
 
 from knowexec.primitives.base import Primitive
+from knowexec.primitives.bulb_turn import BulbTurn
 from knowexec.primitives.ds_motion import CDSMotion
 from knowexec.primitives.grasp import HandMove, HFTSGrasp
 from knowexec.primitives.grasp_adaptation import GraspHold
@@ -18,6 +19,7 @@ PRIMITIVES: dict[str, type] = {
     HandMove.name: HandMove,
     ObjectImpedance.name: ObjectImpedance,
     GraspHold.name: GraspHold,
+    BulbTurn.name: BulbTurn,
 }
 
 

@@ -128,6 +128,7 @@ class BulbParams:
     seat_torque: float = 0.12           # N m, tau_s: at home
     break_phase: float = 0.8            # phi_b
     rise_power: float = 1.0             # p: the rise's shape after phi_b (1 linear)
+    thread_damping: float = 0.0         # N m s/rad, the thread's viscous friction while it turns (grease)
     socket_diameter: float = 0.040      # m
     socket_height: float = 0.030        # m, the socket on the table; its top is flush with the base's at home
     socket_xy: tuple[float, float] = (0.0, 0.0)   # m, where the socket stands on the table
@@ -149,7 +150,7 @@ class BulbParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise BulbError(f"BulbParams.{name} must be a number > 0, got {v!r}")
-        for name in ("friction", "friction_torque", "seat_torque"):
+        for name in ("friction", "friction_torque", "seat_torque", "thread_damping"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise BulbError(f"BulbParams.{name} must be a number >= 0, got {v!r}")
@@ -462,8 +463,10 @@ class BulbBody(ObjectBody):
             if abs(friction) <= level and side * push < 0.0:
                 return friction, push
         friction, = _implicit([bristle], w, known, inertia, dt)
-        if abs(friction) > level:
+        if abs(friction) > level:                                 # sliding: Coulomb, plus the grease
             friction = math.copysign(level, friction)
+            if p.thread_damping > 0.0:
+                friction += _implicit([(0.0, p.thread_damping, 0.0)], w, known + friction, inertia, dt)[0]
         if wall is None:
             return friction, 0.0
         push, = _implicit([stop], w, known + friction, inertia, dt)

@@ -411,13 +411,18 @@ class _GraspTableMaker:
 
 def bulb_params(obj: Any) -> BulbParams:
     """A bulb's description as ``BulbParams``: ``mass:`` its mass (kg), ``pose:`` where its
-    socket stands (x, y of its translation), ``extra`` any of BulbParams' fields (``pitch``,
-    ``start_turns``, ``friction_torque``, ``seat_torque``, ``break_phase``, ...); the rest the
-    E27 defaults."""
+    socket stands (x, y of its translation), ``thread:`` (or ``extra`` directly) any of
+    BulbParams' fields (``pitch``, ``start_turns``, ``friction_torque``, ``seat_torque``,
+    ``break_phase``, ...); the rest the E27 defaults."""
     if isinstance(obj, BulbParams):
         return obj
     known = {f.name for f in fields(BulbParams)}
     extra = dict(getattr(obj, "extra", None) or {})
+    thread = extra.pop("thread", None) or {}
+    if not isinstance(thread, Mapping):
+        raise SceneError(f"{_where(obj)}: thread must be a mapping of BulbParams fields, got {thread!r}",
+                         obj=obj.object, field="thread")
+    extra.update(thread)
     unknown = sorted(set(extra) - known - {"mesh", "scale"})
     if unknown:
         raise SceneError(f"{_where(obj)}: unknown bulb field(s) {unknown}; a bulb takes {', '.join(sorted(known))}",

@@ -295,3 +295,24 @@ def test_the_axis_stays_on_the_socket_under_a_side_push(world):
         off = np.linalg.norm(point[:2] - np.asarray(BULB.socket_xy))
         assert 1e-5 < off < 5e-4                             # m
     assert world.object.angle == pytest.approx(0.3 * BULB.home_angle, abs=2e-3)   # and does not turn
+
+
+def test_the_threads_grease_slows_a_turning_bulb_to_its_viscous_speed():
+    greased = BulbSocketWorld(bulb=BulbParams(thread_damping=0.03))
+    greased.object.set_angle(0.2 * greased.bulb.home_angle)
+    greased.set_external_wrench(torque=(0.0, 0.0, -0.05))      # screwing in, 0.03 N m over the running 0.02
+    for _ in range(400):
+        greased.step(Command())
+    greased.set_external_wrench()
+    # Coulomb plus viscous: tau = tau_0 + c w, so w = (0.05 - 0.02) / 0.03 = 1 rad/s
+    assert greased.object.angular_velocity == pytest.approx(1.0, rel=0.05)
+    from types import SimpleNamespace
+
+    from knowexec.world.scenes import bulb_params
+    spec = SimpleNamespace(object="bulb", kind="rigid", pose=None, mass=None,
+                           extra={"thread": {"start_turns": 1.0, "thread_damping": 0.03}})
+    assert bulb_params(spec) == BulbParams(start_turns=1.0, thread_damping=0.03)
+    with pytest.raises(SceneError, match="thread must be a mapping"):
+        bulb_params(SimpleNamespace(**{**vars(spec), "extra": {"thread": 3}}))
+    with pytest.raises(BulbError, match="thread_damping"):
+        BulbParams(thread_damping=-1.0)
