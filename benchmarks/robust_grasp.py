@@ -10,7 +10,8 @@ condition runs that task through ``run_task`` (the path of ``knowexec run``) wit
 
 * ``learned + workspace``: the task as learned (eq. 9's sqrt reading, eq. 10 gain 1);
 * ``learned``: ``--set 2:workspace_gain=0`` (eq. 10 off);
-* ``learned (eq. 9 as is)``: eq. 9's diagonal itself, ``--set 2:object_stiffness=...``;
+* ``learned (eq. 9 as is)``: eq. 9's diagonal itself, ``--set 2:object_stiffness=...``
+  (not run by default: ``--conditions``);
 * ``constant``: every direction of a block the same, of the learned block's norm
   (``k_c = |k| / sqrt(3)``, translational and rotational apart), workspace off.
 
@@ -25,7 +26,7 @@ ends the run: that event and the later ones are not survived. Also listed: the l
 excursion during events (mm, deg) and eq. 10's share of samples outside the 2-sigma workspace.
 
     python benchmarks/robust_grasp.py [--events 10] [--seeds 5] [--workers 2] [--demos DIR]
-        [--json out.json]
+        [--conditions ...] [--json out.json]
 """
 from __future__ import annotations
 
@@ -58,6 +59,7 @@ from knowexec.knowledge.loader import load_spec_file
 from knowexec.world.perturbation import PerturbationParams, PerturbationSchedule
 
 CONDITIONS = ("learned + workspace", "learned", "learned (eq. 9 as is)", "constant")
+DEFAULT_CONDITIONS = ("learned + workspace", "learned", "constant")      # 15 runs: ~13 min on 2 cores
 FORCE, TORQUE = 2.0, 0.04   # the learned task's second person
 AFTER = 1.0                 # s after an event ends the glass is checked
 OBJ = ("obj_dx", "obj_dy", "obj_dz", "obj_droll", "obj_dpitch", "obj_dyaw")
@@ -196,7 +198,8 @@ def main(argv=None) -> int:
     ap.add_argument("--demo-seconds", type=float, default=6.0)
     ap.add_argument("--back-mm", type=float, default=10.0)
     ap.add_argument("--back-deg", type=float, default=10.0)
-    ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=CONDITIONS)
+    ap.add_argument("--conditions", nargs="+", default=list(DEFAULT_CONDITIONS), choices=CONDITIONS,
+                    help="default: the learned with and without the workspace and the constant")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     wall0 = time.perf_counter()

@@ -8,6 +8,21 @@ demonstrator's, kept in ``ground_truth/teacher.json``, never in the recording), 
 person is ``world.perturbation``'s schedule of pushes and twists, and the tracker is
 ``world.tracker``'s.
 
+**The demonstration is the learned task's run** (``demonstration_documents``,
+``perturb_held_object``): the documents ``learn_impedance.task_documents`` writes for the
+learned task, with the demonstrator's stiffness and the second person of the demonstration's
+seed, run through the executive's ``run_task`` with the tracker attached to the grasp table's
+world. So the grasp is ``hfts_grasp``'s -- the same cloud (seed ``cloud_seed`` 0, ``knowexec
+run``'s default), the same Alg. 1 seed and table, reached and closed the same way -- and the
+learned task run with ``--seed 0`` holds the very grasp the demonstrations held (a test checks
+the plan's Q is the same). Measured before this: the demonstrator closed the training grasp
+(``grasp_training.plan_training_grasp``, placed at the grasp) while the task's ``hfts_grasp``
+planned another one with its default 1e6-entry table; that grasp lost all three contacts within
+0.3 s of the handover to ``object_impedance`` (the glass turned ~70 deg) with the demonstrator's
+stiffness, eq. 9's and a constant 400 N/m / 0.3 N m/rad alike: the drop of NOTES' first
+measurement was the grasp, not the stiffness. With the 2e4 table (the training grasps') the
+learned task holds the glass through 20 s of perturbation, even with eq. 9's raw k_rz 0.015.
+
 Each demonstration is written in the open format (docs/demonstrations.md) with the world
 as its ``base`` frame: the pose channels are the **tracked object's pose** (x, y, z in m,
 roll-pitch-yaw in rad), one row per tracker sample at 240 Hz (a lost sample is no row),

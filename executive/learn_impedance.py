@@ -1,17 +1,42 @@
 """``knowexec learn robust_grasp_glass``: the glass's object stiffness from perturbation
-demonstrations (Appendix C, Section IV-A, eq. 9), into a task the executive runs.
+demonstrations (Appendix C, Section IV-A, eqs. 9-10), into a task the executive runs.
 
 Every demonstration folder (``knowexec demo record robust_grasp_glass``) gives the tracked
 glass's poses; eq. 9 (``learners.object_stiffness``) turns each one's second moment of the
 displacement about its first pose (the object's frame; rotations as RPY in degrees) into a
-stiffness, the demonstrations pooled by their sample counts. The seed sets the ratio alpha
-by hand; here the translational and the rotational diagonals are each scaled to the
-geometric mean of ``object_impedance``'s defaults (400 N/m, 0.3 N m/rad), which hold the
-shipped objects, so only the learned *relative* stiffness (the seed's word) is from the
-demonstrations. The learned task plans and closes a grasp on the glass (``hfts_grasp``),
-then holds it with the learned diagonal in the glass's frame (``object_impedance``,
-``stiffness_frame: object``) while the world's second person pushes and twists it
-(``initial_state`` perturbation), and aborts if it drops.
+stiffness, the demonstrations pooled by their sample counts: that K is what the learner
+reports (``models/relative_stiffness.json``, the ordering printed is its diagonal's).
+
+**What the task deploys** (``deployed_diagonal``): the square root of eq. 9's diagonal
+(``sqrt``), each block then scaled to the geometric mean of ``object_impedance``'s defaults
+(400 N/m, 0.3 N m/rad; the seed sets alpha by hand), so only the *relative* stiffness (the
+seed's word) is from the demonstrations. Why the root: pushes of isotropic spread on a
+stiffness K give displacements of covariance ~ K^-2, so eq. 9 (K ~ covariance^-1) keeps the
+ordering of directions and squares their ratios; the root gives the ratios back. Measured
+(``benchmarks/robust_grasp.py``, 5 seeds x 10 events, two 6 s demonstrations): the root
+survives 44/50 perturbations, eq. 9 as it is 46/50, a constant of the same block norms
+(437 N/m, 0.52 N m/rad) 50/50, nothing dropped; so the root is chosen by the argument above,
+not by a win. Every failure is the 10 deg criterion: twists about the glass's stem (0.025-0.035
+N m) and the two strongest pushes (~2 N). The learned k_rz is the weakest rotational gain
+(eq. 9: 0.015 N m/rad, its root 0.067, against the demonstrator's 0.15) because in the
+demonstrations the round glass turns in the fingertips about its stem, whatever the hand's
+stiffness there: eq. 9 reads the grasp's slip as compliance and the task then deploys the
+least stiffness exactly where the grasp is weakest.
+
+**Eq. 10** (``fit_demo_workspace``): a GMM of the demonstrated displacements (each about its
+first pose), its 2-sigma threshold, written as ``models/workspace/`` (``gmm.txt`` in the LASA
+layout, ``workspace.json``) and referenced by the hold segment as a model of modeltype
+``object_workspace``: ``object_impedance`` loads it at bind time (so ``kb validate`` refuses a
+missing or malformed file, naming ``model``) and stiffens along the way back near the
+boundary (``workspace_gain``, 0: off).
+
+**The task** (``task_documents``, the demonstrator's too): ``hfts_grasp`` (Alg. 1 from the
+demonstrations' grasp seed, ``table_size`` 2e4 as the training grasps), then
+``object_impedance`` with the deployed diagonal in the glass's frame (``stiffness_frame:
+object``) while the world's second person pushes and twists it (``initial_state``), aborting
+if it drops. The demonstrations plan on the cloud of seed 0, ``knowexec run``'s default
+``--seed``: another ``--seed`` perceives another cloud and may plan another grasp (cloud seed 3
+plans one the glass falls out of under the same pushes).
 """
 from __future__ import annotations
 

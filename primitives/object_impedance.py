@@ -37,6 +37,26 @@ Measured on the planned grasp of the cola can (tests/primitives/test_object_impe
 ``max_torque`` (the thumb opposes two fingers and its |dp| is about twice theirs, so its
 spring pulls about twice as hard) and the can slips out.
 
+**Eq. 10's workspace in the run** (Appendix C, Section IV-A): with ``stiffness_frame: object``
+and a segment model of modeltype ``object_workspace`` (``learners.object_stiffness.Workspace``'s
+folder, loaded by ``from_segment``: a missing or malformed file is refused at bind time, so at
+``kb validate``, naming ``model``), the held object's pose in the palm frame
+``workspace_reference_after`` s into the segment is the workspace's reference x_r; every tick
+its displacement (object frame, m and deg: eq. 9's units) goes through ``Workspace.stiffener``:
+K (the diagonal, N/m and N m/deg) raised by ``workspace_gain * s * k_g`` along the
+log-likelihood's gradient (the way back in), s the ramp from 0 deep inside to 1 at the
+2-sigma boundary; the translational and rotational blocks of that 6x6 K' are the gains of
+eq. 4 (their cross terms dropped: each diagonal block of a PSD matrix is PSD). The instance
+then also reports ``obj_dx..obj_dyaw`` (mm, deg) and ``workspace_s``. Measured on the glass
+(tests/executive/test_robust_grasp_workspace.py, one push and one twist, the same seed): the
+log-likelihood's deficit below the threshold summed over the samples is 14 % smaller with
+gain 1 than with 0 (25.5e3 against 29.8e3) while the share of samples outside stays 50 %:
+the glass slips in the fingertips (mm, degrees about its stem) and the controller, which
+holds the fingertips' frame, cannot undo a slip, so after the first pushes the object sits
+outside the tight demonstrated workspace and s stays at 1 (eq. 10 then acts as a doubled
+stiffness along one direction). In ``benchmarks/robust_grasp.py`` (50 perturbations) it
+survives 43/50 against 44/50 without it: no gain in survival.
+
 A fingertip here is its sphere's centre (the model's fingertip), not the contact point the
 seed reads from the BioTac: ``|dp_i|`` is then the contact's distance plus about the radius.
 """
