@@ -37,18 +37,20 @@ import numpy as np
 ROLLING = (0.030 / 0.044) ** 2        # (R / (R + r))^2: a pinch-line stiffness as the bulb feels it
 
 
-def learn(n: int, seed: int, out: Path) -> tuple[Path, list[dict]]:
-    """Record ``n`` demonstrations and learn; (the learned folder, per-demonstration rows)."""
+def learn(n: int, seed: int, out: Path, demos: Path | None = None) -> tuple[Path, list[dict]]:
+    """Record ``n`` demonstrations (or take the folder ``demos``) and learn; (the learned folder,
+    per-demonstration rows)."""
     from knowexec.executive.bulb_demos import record_bulb_demos
     from knowexec.executive.demos import DemoRequest, read_teacher_truth
     from knowexec.executive.learn import LearnRequest
-    from knowexec.executive.learn_bulb import MIN_SPREAD, SEATED, demo_windows, learn_bulb_replacement
+    from knowexec.executive.learn_bulb import MIN_SPREAD, PHASE, SEATED, demo_windows, learn_bulb_replacement
     from knowexec.knowledge.demos import read_demonstration
     from knowexec.learners.variable_impedance import fit_phase_stiffness
 
-    demos = out / "demos"
     say = lambda m: print(m, file=sys.stderr, flush=True)                       # noqa: E731
-    record_bulb_demos(DemoRequest("bulb_replacement", n, demos, seed=seed, say=say))
+    if demos is None:
+        demos = out / "demos"
+        record_bulb_demos(DemoRequest("bulb_replacement", n, demos, seed=seed, say=say))
     learned = out / "learned"
     outcome = learn_bulb_replacement(LearnRequest(demos=demos, out=learned, task_name="bulb_replacement",
                                                   seed=seed, plots=True, say=say))
@@ -58,7 +60,7 @@ def learn(n: int, seed: int, out: Path) -> tuple[Path, list[dict]]:
     for folder in sorted(demos.glob("demo_*")):
         truth = read_teacher_truth(folder)
         windows = [w for w in demo_windows(read_demonstration(folder)) if w.phi_measured < SEATED]
-        model = fit_phase_stiffness([windows], min_spread=MIN_SPREAD, loss="soft_l1")
+        model = fit_phase_stiffness([windows], min_spread=MIN_SPREAD, loss="soft_l1", phase=PHASE)
         rows.append({"demo": folder.name, "true phi_b": truth["break_point"], "learned phi_b": model.phi_break,
                      "true k_0 (VF)": truth["stiffness"], "true k_0 (bulb)": truth["stiffness"] * ROLLING,
                      "learned k_flat": model.k_flat * 180 / math.pi,
@@ -111,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--demos", type=int, default=10, help="demonstrations to record and learn from (default 10)")
     ap.add_argument("--learned", type=Path, default=None, help="use this learned folder instead of recording")
+    ap.add_argument("--from-demos", type=Path, default=None, help="learn from these demonstrations instead of recording")
     ap.add_argument("--trials", type=int, default=20, help="bulbs per condition (default 20)")
     ap.add_argument("--turns", type=float, default=0.5, help="turns out each trial's bulb starts (default 0.5)")
     ap.add_argument("--home-tolerance", type=float, default=0.02, help="turns from the seat that count as in")
@@ -124,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix="bulb_bench_"))
     rows: list[dict] = []
     if args.learned is None:
-        learned, rows = learn(args.demos, args.seed, work)
+        learned, rows = learn(args.demos, args.seed, work, args.from_demos)
         print("\n## Learned K(phi) per demonstration (N m/rad; the demonstrator's in the bulb's frame too)\n")
         print(table(rows, ["demo", "true phi_b", "learned phi_b", "true k_0 (VF)", "true k_0 (bulb)",
                            "learned k_flat", "true k(1) (bulb)", "learned k(1)"]))

@@ -9,10 +9,19 @@ same way). Only the samples where the fingertips hold the bulb (a contact force 
 ``held_force``) are used, in their contiguous stretches (one a turn: the demonstrator regrasps);
 eqs. 13-14 (``learners.variable_impedance.fit_windows``) solve every window of ``window``
 samples (every ``step``), with the seed's dx_lim = 60 deg and k_lim = 100 N mm/deg, and the
-completion phi of each from the demonstration's start to its end (the bulb home). The windows
-of all demonstrations, those where the bulb moved (``min_spread`` deg), give Fig. 12's
-two-phase model (``fit_phase_stiffness``): k flat to the break point, then linear to its upper
-bound, and Fig. 11's x_r(phi).
+completion phi of each, its bulb's mean angle from the demonstration's start to its end (the
+bulb home; Fig. 11's caption: "the ratio between current rotational angle and maximal
+rotational angle"). The windows of all demonstrations, those where the bulb moved
+(``min_spread`` deg) and was not yet seated, give Fig. 12's two-phase model
+(``fit_phase_stiffness``, a robust loss: a window a step of the demonstrator's reference cuts
+through gives k far off): k flat to the break point, then linear, and Fig. 11's x_r(phi); the
+upper bound the ramp rises to is Fig. 12b's, the 95th percentile of the windows past the break.
+
+Measured (benchmarks/bulb_replacement.py, 10 demonstrations): the break point 0.79-0.855 per
+demonstration where the demonstrator's was 0.75-0.84 (pooled 0.84), k_flat 0.69 of the
+demonstrator's k_0 as the bulb feels it (the rolling contact's (R / (R + r))^2 = 0.465 of the
+pinch line's), following it from one demonstration to the next; phi from x_r instead puts the
+break at 0.98 (x_r is pushed to eq. 14's bound in the still windows).
 
 The learned task (``task_documents``) runs Algorithm 1 (``bulb_turn``) on the knowledge base's
 bulb with the learned constant stiffness k_flat before the slip and the learned upper bound
@@ -36,6 +45,8 @@ HELD_FORCE = 0.05               # N of contact force on the bulb for a sample to
 MIN_SPREAD = 0.3                # deg the bulb must move within a window to identify K
 RAD = 180.0 / math.pi           # N m/deg -> N m/rad
 UPPER_PERCENTILE = 95.0         # of the windows past the break point: Fig. 12b's upper bound
+PHASE = "measured"              # phi of a window: its bulb's angle (Fig. 11: "the ratio between current rotational
+                                # angle and maximal rotational angle"); from x_r the break lands at 0.98 (NOTES)
 SEATED = 0.995                  # windows of a bulb this far in measure the seat, not the demonstrator
 
 
@@ -74,7 +85,7 @@ def upper_bound(windows: list, model) -> float:
     the k of every moving window past the learned break point (the seed reads 4 N mm/deg off the
     ten trials' curves), at least the hinge's k(1)."""
     late = [w.k for demo in windows for w in demo
-            if w.x_spread >= MIN_SPREAD and model.phi_break <= w.phi_reference and w.phi_measured < SEATED]
+            if w.x_spread >= MIN_SPREAD and model.phi_break <= w.phi(PHASE) and w.phi_measured < SEATED]
     return max(model.k_upper, float(np.percentile(late, UPPER_PERCENTILE)) if late else 0.0)
 
 
@@ -119,7 +130,7 @@ def learn_bulb_replacement(request: LearnRequest) -> LearnOutcome:
         request.say(f"read {d.name}: {d.n_samples} tracked poses, {len(windows[-1])} windows (eqs. 13-14)")
     try:
         model = fit_phase_stiffness([[w for w in demo if w.phi_measured < SEATED] for demo in windows],
-                                    min_spread=MIN_SPREAD, seed=request.seed, loss="soft_l1")
+                                    min_spread=MIN_SPREAD, seed=request.seed, loss="soft_l1", phase=PHASE)
     except ImpedanceError as exc:
         raise LearnError(f"--demos {request.demos}: {exc}") from None
     out = Path(request.out)
@@ -157,10 +168,12 @@ def plot_phase_stiffness(windows: list, model, path: Path) -> Path:
     grid = np.linspace(0.0, 1.0, 201)
     for i, demo in enumerate(windows):
         moved = [w for w in demo if w.x_spread >= MIN_SPREAD]
-        a.plot([w.phi_reference for w in moved], [w.k * 1e3 for w in moved], ".", ms=2, alpha=0.5,
+        a.plot([w.phi(PHASE) for w in moved], [w.k * 1e3 for w in moved], ".", ms=2, alpha=0.5,
                label="windows" if i == 0 else None)
-        b.plot([w.phi_reference for w in moved], [float(w.x_r[0]) for w in moved], ".", ms=2, alpha=0.5)
+        b.plot([w.phi(PHASE) for w in moved], [float(w.x_r[0]) for w in moved], ".", ms=2, alpha=0.5)
     a.plot(grid, model.stiffness(grid) * 1e3, "k-", lw=2, label=f"learned (break {model.phi_break:.2f})")
+    ks = [w.k * 1e3 for demo in windows for w in demo if w.x_spread >= MIN_SPREAD]
+    a.set_ylim(0.0, 1.3 * float(np.percentile(ks, 98)))             # a few windows cut by a step are far off
     a.set(xlabel="phi", ylabel="k (N mm/deg)", title="Fig. 12: the bulb's stiffness against completion")
     a.legend(fontsize=8)
     b.plot(grid, model.reference(grid)[:, 0], "k-", lw=2, label="GMR x_r(phi)")

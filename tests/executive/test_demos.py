@@ -137,7 +137,8 @@ def test_cli_record_plot_and_import(tmp_path, capsys, monkeypatch):
 def test_cli_errors_are_one_line_with_the_fix(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("KNOWEXEC_KB", str(tmp_path / "kb"))
     assert main(["demo", "record", "pancake_flipping", "--out", str(tmp_path / "x")]) == 2
-    assert "no simulated teacher for task 'pancake_flipping'; known: dough_rolling" in capsys.readouterr().err
+    assert ("no simulated teacher for task 'pancake_flipping'; known: bulb_replacement, dough_rolling, "
+            "robust_grasp_glass") in capsys.readouterr().err
     csv = tmp_path / "mine.csv"
     csv.write_text("time,x,y,z,roll,pitch,yaw,fx,fy,fz,tx,ty\n0,0,0,0,0,0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0,0,0,0,0,0\n")
     assert main(["demo", "import", str(csv)]) == 2

@@ -21,7 +21,7 @@ def _leftovers(folder: Path) -> list[str]:
 
 
 @pytest.mark.parametrize("args, words", [
-    (["learn", "bread_baking"], "no learner 'bread_baking'; known: dough_rolling"),
+    (["learn", "bread_baking"], "no learner 'bread_baking'; known: bulb_replacement, dough_rolling, robust_grasp_glass"),
     (["learn", "dough_rolling", "--name", "two words"], "a task name is letters, digits"),
     (["learn", "dough_rolling", "--iterations", "0"], "--iterations must be at least 1"),
     (["learn", "dough_rolling", "--chains", "0"], "--chains must be at least 1"),
@@ -56,7 +56,7 @@ def test_an_existing_learned_folder_is_kept_without_overwrite(capsys, tmp_path):
 
 def test_a_learner_is_declared_once_and_a_plugin_adds_one():
     vocabulary = default_vocabulary()
-    assert list(vocabulary.learners) == ["dough_rolling", "robust_grasp_glass"]
+    assert list(vocabulary.learners) == ["dough_rolling", "robust_grasp_glass", "bulb_replacement"]
     toy = Learner("toy", "learns nothing", lambda request: LearnOutcome(Path("t.yaml"), [], []))
     vocabulary.add_learner(toy)
     assert vocabulary.learners["toy"] is toy
