@@ -19,7 +19,7 @@ centroid, within 45 deg of horizontal) or from the top (within 45 deg of straigh
 grasp that the seed's Fig. 5 calls so; the seed found is the demonstration's ``grasp_seed``.
 
     python benchmarks/object_stiffness_orderings.py [--n 2] [--seconds 6] [--workers 2]
-        [--cases glass cup screwdriver_side screwdriver_top] [--json out.json]
+        [--cases glass cup screwdriver_side screwdriver_top] [--keep DIR] [--json out.json]
 """
 from __future__ import annotations
 
@@ -90,7 +90,7 @@ def run_case(args: tuple) -> dict:
     case, n, seconds, out = args
     from knowexec.executive.demos import DemoRequest
     from knowexec.executive.impedance_demos import PerturbationDemoParams, record_perturbation_demos
-    from knowexec.executive.learn_impedance import pooled_stiffness, scaled_diagonal
+    from knowexec.executive.learn_impedance import held_demos, pooled_stiffness, scaled_diagonal
     from knowexec.knowledge.demos.folder import list_demonstrations, read_demonstration
 
     obj, want, seed_order, fig = CASES[case]
@@ -100,8 +100,10 @@ def run_case(args: tuple) -> dict:
     folder = Path(out) / case
     params = PerturbationDemoParams(object=obj, seconds=seconds, object_stiffness=k_t, rotational_stiffness=k_r,
                                     grasp_seed=grasp_seed)
-    record_perturbation_demos(DemoRequest(task="robust_grasp_glass", n=n, out=folder, seed=0), params)
-    demos = [read_demonstration(f) for f in list_demonstrations(folder)]
+    if not (folder.is_dir() and list_demonstrations(folder)):        # --keep DIR again: learn only
+        record_perturbation_demos(DemoRequest(task="robust_grasp_glass", n=n, out=folder, seed=0), params)
+    recorded = [read_demonstration(f) for f in list_demonstrations(folder)]
+    demos = held_demos(recorded)                      # as knowexec learn does: a dropped one is left out
     rs = pooled_stiffness(demos)
     lt, lr = scaled_diagonal(rs.K)
     t_order, r_order = rs.ordering()
@@ -109,7 +111,7 @@ def run_case(args: tuple) -> dict:
             "quality": quality, "figure": fig, "demonstrator_t": list(k_t), "demonstrator_r": list(k_r),
             "k_t": lt.tolist(), "k_r": lr.tolist(), "learned": [t_order, r_order], "seed": list(seed_order),
             "holds": [t_order == seed_order[0], r_order == seed_order[1]], "samples": rs.n_used,
-            "dropped": [bool(d.metadata["world"]["dropped"]) for d in demos], "wall_s": time.perf_counter() - t0}
+            "dropped": [bool(d.metadata["world"]["dropped"]) for d in recorded], "wall_s": time.perf_counter() - t0}
 
 
 def report(rows: list[dict], n: int, seconds: float) -> None:
@@ -123,7 +125,8 @@ def report(rows: list[dict], n: int, seconds: float) -> None:
         if "error" in r:
             print(f"| {r['object']} | {r['case']}: {r['error']} | | | | | | |")
             continue
-        drop = " (a demonstration dropped it)" if any(r["dropped"]) else ""
+        drop = (f"; {sum(r['dropped'])} of {len(r['dropped'])} demonstrations dropped it, left out"
+                if any(r["dropped"]) else "")
         print(f"| {r['object']} | {r['grasp']} (seed {r['grasp_seed']}, {r['elevation_deg']:.0f} deg){drop} | "
               f"{'/'.join(f'{v:g}' for v in r['demonstrator_t'])} / {'/'.join(f'{v:g}' for v in r['demonstrator_r'])} | "
               f"{', '.join(f'{v:.0f}' for v in r['k_t'])} | {', '.join(f'{v:.3f}' for v in r['k_r'])} | "
@@ -137,13 +140,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=6.0, help="s perturbed per demonstration (default 6)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--keep", type=Path, help="keep the demonstrations in DIR/CASE (given again: learn from them)")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     wall0 = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory() as tmp, \
             ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
-        futures = {c: pool.submit(run_case, (c, args.n, args.seconds, tmp)) for c in args.cases}
+        out = str(args.keep) if args.keep is not None else tmp
+        futures = {c: pool.submit(run_case, (c, args.n, args.seconds, out)) for c in args.cases}
         for c, f in futures.items():
             try:
                 rows.append(f.result())

@@ -199,6 +199,7 @@ def learn_robust_grasp(request: LearnRequest) -> LearnOutcome:
     demos = [read_demonstration(f) for f in folders]
     for d in demos:
         request.say(f"read {d.name} ({d.n_samples} tracked poses)")
+    demos = held_demos(demos, request.say)
     rs = pooled_stiffness(demos)
     k9_t, k9_r = scaled_diagonal(rs.K)
     k_t, k_r = deployed_diagonal(rs)
@@ -230,6 +231,21 @@ def learn_robust_grasp(request: LearnRequest) -> LearnOutcome:
                f"-> {ws_dir.relative_to(out)}"]
     return LearnOutcome(task_file=task_file, files=[task_file, model, ws_dir / "gmm.txt", ws_dir / "workspace.json"],
                         summary=summary, timings={"eq. 9": t1 - t0, "eq. 10": t2 - t1})
+
+
+def held_demos(demos, say=lambda _: None) -> list:
+    """The demonstrations in which the hand kept the object (``metadata.world.dropped`` false):
+    one that dropped it recorded the fall, not the held object's compliance. LearnError if none."""
+    held = []
+    for d in demos:
+        if bool((d.metadata.get("world") or {}).get("dropped", False)):
+            say(f"left out {d.name}: the object fell out of the hand")
+        else:
+            held.append(d)
+    if not held:
+        raise LearnError(f"every one of the {len(demos)} demonstration(s) dropped the object; record them again "
+                         "(a stiffer demonstrator, or gentler pushes)")
+    return held
 
 
 def _demonstrated_grasp(demos) -> int:
