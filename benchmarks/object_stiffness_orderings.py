@@ -13,6 +13,12 @@ defaults (400 N/m, 0.3 N m/rad geometric means) and its ordering in the seed's n
 of Figs. 6-9, so a match is a recovery test (does eq. 9 give back the ordering the hand held
 the object with, through the grasp's own compliance?), not a discovery.
 
+**The second person** pushes each object as hard relative to its mass as the learned glass
+task pushes the 150 g glass (peaks up to 2 N and 0.04 N m): ``2 N x m / 0.15 kg`` and
+``0.04 N m x m / 0.15 kg`` (the 80 g screwdriver 1.07 N / 0.021 N m, the 10 g cup 0.13 N /
+0.0027 N m). Measured first with the glass's 2 N / 0.04 N m on all: the screwdriver fell or DART
+diverged in all 6 demonstrations (both grasps), the cup fell in 1 of 2.
+
 **The grasp**: ``hfts_grasp`` on the cloud of seed 0 with Alg. 1 seeds 0, 1, ... until the
 planned palm approaches the object from the side (the approach, palm -> the contacts'
 centroid, within 45 deg of horizontal) or from the top (within 45 deg of straight down), the
@@ -51,6 +57,7 @@ DEMONSTRATOR = {
     "screwdriver_top": ((300.0, 900.0, 300.0), (0.30, 0.10, 0.30)),
 }
 MAX_GRASP_SEEDS = 100
+GLASS_MASS, GLASS_FORCE, GLASS_TORQUE = 0.150, 2.0, 0.04     # kg; the learned glass task's peaks (N, N m)
 
 
 def approach_kind(plan) -> tuple[str, float]:
@@ -98,8 +105,12 @@ def run_case(args: tuple) -> dict:
     grasp_seed, kind, elev, quality = find_grasp(obj, want)
     k_t, k_r = DEMONSTRATOR[case]
     folder = Path(out) / case
+    from knowexec.world.objects import grasp_object
+
+    mass = grasp_object(obj).mass
     params = PerturbationDemoParams(object=obj, seconds=seconds, object_stiffness=k_t, rotational_stiffness=k_r,
-                                    grasp_seed=grasp_seed)
+                                    grasp_seed=grasp_seed, perturb_force=GLASS_FORCE * mass / GLASS_MASS,
+                                    perturb_torque=GLASS_TORQUE * mass / GLASS_MASS)
     if not (folder.is_dir() and list_demonstrations(folder)):        # --keep DIR again: learn only
         record_perturbation_demos(DemoRequest(task="robust_grasp_glass", n=n, out=folder, seed=0), params)
     recorded = [read_demonstration(f) for f in list_demonstrations(folder)]
@@ -108,14 +119,14 @@ def run_case(args: tuple) -> dict:
     lt, lr = scaled_diagonal(rs.K)
     t_order, r_order = rs.ordering()
     return {"case": case, "object": obj, "grasp": kind, "elevation_deg": elev, "grasp_seed": grasp_seed,
-            "quality": quality, "figure": fig, "demonstrator_t": list(k_t), "demonstrator_r": list(k_r),
+            "quality": quality, "figure": fig, "perturb": [params.perturb_force, params.perturb_torque], "demonstrator_t": list(k_t), "demonstrator_r": list(k_r),
             "k_t": lt.tolist(), "k_r": lr.tolist(), "learned": [t_order, r_order], "seed": list(seed_order),
             "holds": [t_order == seed_order[0], r_order == seed_order[1]], "samples": rs.n_used,
             "dropped": [bool(d.metadata["world"]["dropped"]) for d in recorded], "wall_s": time.perf_counter() - t0}
 
 
 def report(rows: list[dict], n: int, seconds: float) -> None:
-    print(f"\n{n} demonstration(s) of {seconds:g} s per object/grasp; eq. 9 scaled per block to 400 N/m, "
+    print(f"\n{seconds:g} s demonstrations; eq. 9 scaled per block to 400 N/m, "
           "0.3 N m/rad geometric means; ~ within 25 %. The demonstrator's stiffness was chosen with the seed's "
           "orderings (a match is a recovery test, not a discovery).\n")
     print("| object | grasp (hfts seed, approach elevation) | demonstrator k_t / k_r | learned k_t (N/m) | "
@@ -125,9 +136,9 @@ def report(rows: list[dict], n: int, seconds: float) -> None:
         if "error" in r:
             print(f"| {r['object']} | {r['case']}: {r['error']} | | | | | | |")
             continue
-        drop = (f"; {sum(r['dropped'])} of {len(r['dropped'])} demonstrations dropped it, left out"
-                if any(r["dropped"]) else "")
-        print(f"| {r['object']} | {r['grasp']} (seed {r['grasp_seed']}, {r['elevation_deg']:.0f} deg){drop} | "
+        drop = f"; held in {len(r['dropped']) - sum(r['dropped'])} of {len(r['dropped'])} demonstrations"
+        print(f"| {r['object']} | {r['grasp']} (seed {r['grasp_seed']}, {r['elevation_deg']:.0f} deg; pushes "
+              f"{r['perturb'][0]:.2g} N / {r['perturb'][1]:.2g} N m){drop} | "
               f"{'/'.join(f'{v:g}' for v in r['demonstrator_t'])} / {'/'.join(f'{v:g}' for v in r['demonstrator_r'])} | "
               f"{', '.join(f'{v:.0f}' for v in r['k_t'])} | {', '.join(f'{v:.3f}' for v in r['k_r'])} | "
               f"{r['learned'][0]}; {r['learned'][1]} | {r['seed'][0]}; {r['seed'][1]} ({r['figure']}) | "

@@ -107,12 +107,23 @@ class PerturbationRecording:
     grasp: dict[str, Any] = field(default_factory=dict)    # the grasp the hand held (seeds, plan quality)
 
 
+#: m the object may move in one tick (1 ms) before the simulation counts as diverged (DART puts
+#: an identity in place of a non-finite transform: the object then jumps to the origin).
+MAX_JUMP = 0.05
+
+
+class _Diverged(Exception):
+    """The simulation lost the object (a non-finite pose): the demonstration ends there."""
+
+
 class _TrackedWorld:
     """A world observed by the tracker: every observation inside ``window`` (s) is offered to
-    the tracker, and a kept sample stores the object's pose and the fingertips' wrench."""
+    the tracker, and a kept sample stores the object's pose and the fingertips' wrench. A
+    non-finite object pose (DART diverged, seen after a screwdriver fell) ends the run."""
 
     def __init__(self, world: Any, tracker: PoseTracker, window: tuple[float, float]) -> None:
         self._world, self._tracker, self._window = world, tracker, window
+        self._last: np.ndarray | None = None
         self.rows: list[np.ndarray] = []
         self.wrenches: list[np.ndarray] = []
 
@@ -122,8 +133,13 @@ class _TrackedWorld:
     def observe(self) -> Any:
         obs = self._world.observe()
         t = self._world.t
+        pose = self._world.object.pose()
+        jump = self._last is not None and float(np.linalg.norm(pose[:3, 3] - self._last)) > MAX_JUMP
+        if jump or not (np.isfinite(pose).all() and np.isfinite(obs.hand.q).all() and np.isfinite(obs.hand.dq).all()):
+            raise _Diverged(f"the simulation diverged at t = {t:.3f} s (the object's pose or the hand's joints "
+                            f"{'jumped' if jump else 'are not finite'})")
+        self._last = pose[:3, 3].copy()
         if self._window[0] <= t <= self._window[1]:
-            pose = self._world.object.pose()
             row = self._tracker.sample(t, pose)
             if row is not None:
                 self.rows.append(row)
@@ -186,8 +202,17 @@ def perturb_held_object(params: PerturbationDemoParams, seed: int, *, say=lambda
     vocab.scenes["grasp_table"] = replace(scene, robots={r: _TrackedMaker(m, attach) for r, m in scene.robots.items()})
     say(f"  grasp (hfts_grasp seed {params.grasp_seed}, cloud seed {params.cloud_seed}), hold, "
         f"{params.seconds:g} s perturbed")
-    result = run_task(task, {obj_spec.object: obj_spec},
-                      RunOptions(seed=seed, world_options={"cloud_seed": params.cloud_seed}), vocab)
+    try:
+        result = run_task(task, {obj_spec.object: obj_spec},
+                          RunOptions(seed=seed, world_options={"cloud_seed": params.cloud_seed}), vocab)
+    except _Diverged as exc:                     # recorded as a drop: what was tracked until then is kept
+        say(f"  {exc}")
+        (world,) = tracked
+        return PerturbationRecording(np.asarray(world.rows, dtype=float).reshape(-1, 8),
+                                     np.asarray(world.wrenches, dtype=float).reshape(-1, 6),
+                                     world.params.perturbation.record(), True, float(world.t),
+                                     {"hfts_seed": params.grasp_seed, "cloud_seed": params.cloud_seed,
+                                      "quality": None, "diverged": str(exc)})
     (world,) = tracked
     cols = result.trace.series() if result.trace is not None else {}
     quality = np.asarray(cols.get("grasp_quality", []), dtype=float)
