@@ -19,6 +19,10 @@ task pushes the 150 g glass (peaks up to 2 N and 0.04 N m): ``2 N x m / 0.15 kg`
 0.0027 N m). Measured first with the glass's 2 N / 0.04 N m on all: the screwdriver fell or DART
 diverged in all 6 demonstrations (both grasps), the cup fell in 1 of 2.
 
+A demonstration whose simulation **diverged** (DART; every screwdriver demonstration, about
+4.5 s into the pushes) is cut before the push or twist it diverged in and used if at least 1 s
+is left (the row says how many); one that dropped the object otherwise is left out.
+
 **The grasp**: ``hfts_grasp`` on the cloud of seed 0 with Alg. 1 seeds 0, 1, ... until the
 planned palm approaches the object from the side (the approach, palm -> the contacts'
 centroid, within 45 deg of horizontal) or from the top (within 45 deg of straight down), the
@@ -93,6 +97,28 @@ def find_grasp(obj_name: str, want: str, cloud_seed: int = 0) -> tuple[int, str,
                        f"(planned: {', '.join(f'{v} {k}' for k, v in sorted(kinds.items()))})")
 
 
+def _before_divergence(demo, folder: Path):
+    """A demonstration whose simulation diverged (DART, the screwdriver), cut before the push or
+    twist it diverged in (the hand still held the object then), as held; None for any other."""
+    import dataclasses
+    import re
+
+    from knowexec.executive.learn_impedance import PERTURB_START
+
+    grasp = (demo.metadata.get("world") or {}).get("grasp") or {}
+    found = re.search(r"t = ([0-9.]+) s", str(grasp.get("diverged") or ""))
+    if not found:
+        return None
+    t_div = float(found.group(1))
+    events = json.loads((folder / "ground_truth" / "teacher.json").read_text())["events"]
+    start = max([e["start"] for e in events if e["start"] <= t_div], default=PERTURB_START)
+    keep = demo.t < start - PERTURB_START
+    if keep.sum() < 240:                                  # under 1 s held: nothing to learn from
+        return None
+    world = {**demo.metadata["world"], "dropped": False, "cut_before_divergence_s": start}
+    return dataclasses.replace(demo, t=demo.t[keep], data=demo.data[keep], metadata={**demo.metadata, "world": world})
+
+
 def run_case(args: tuple) -> dict:
     case, n, seconds, out = args
     from knowexec.executive.demos import DemoRequest
@@ -114,7 +140,8 @@ def run_case(args: tuple) -> dict:
     if not (folder.is_dir() and list_demonstrations(folder)):        # --keep DIR again: learn only
         record_perturbation_demos(DemoRequest(task="robust_grasp_glass", n=n, out=folder, seed=0), params)
     recorded = [read_demonstration(f) for f in list_demonstrations(folder)]
-    demos = held_demos(recorded)                      # as knowexec learn does: a dropped one is left out
+    cut = [_before_divergence(d, f) for d, f in zip(recorded, list_demonstrations(folder))]
+    demos = held_demos([c or d for c, d in zip(cut, recorded)])   # as knowexec learn: a dropped one is left out
     rs = pooled_stiffness(demos)
     lt, lr = scaled_diagonal(rs.K)
     t_order, r_order = rs.ordering()
@@ -122,6 +149,7 @@ def run_case(args: tuple) -> dict:
             "quality": quality, "figure": fig, "perturb": [params.perturb_force, params.perturb_torque], "demonstrator_t": list(k_t), "demonstrator_r": list(k_r),
             "k_t": lt.tolist(), "k_r": lr.tolist(), "learned": [t_order, r_order], "seed": list(seed_order),
             "holds": [t_order == seed_order[0], r_order == seed_order[1]], "samples": rs.n_used,
+            "truncated": sum(c is not None for c in cut),
             "dropped": [bool(d.metadata["world"]["dropped"]) for d in recorded], "wall_s": time.perf_counter() - t0}
 
 
@@ -136,7 +164,9 @@ def report(rows: list[dict], n: int, seconds: float) -> None:
         if "error" in r:
             print(f"| {r['object']} | {r['case']}: {r['error']} | | | | | | |")
             continue
-        drop = f"; held in {len(r['dropped']) - sum(r['dropped'])} of {len(r['dropped'])} demonstrations"
+        drop = f"; held through {len(r['dropped']) - sum(r['dropped'])} of {len(r['dropped'])} demonstrations"
+        if r.get("truncated"):
+            drop += f", {r['truncated']} used up to the push the simulation diverged in"
         print(f"| {r['object']} | {r['grasp']} (seed {r['grasp_seed']}, {r['elevation_deg']:.0f} deg; pushes "
               f"{r['perturb'][0]:.2g} N / {r['perturb'][1]:.2g} N m){drop} | "
               f"{'/'.join(f'{v:g}' for v in r['demonstrator_t'])} / {'/'.join(f'{v:g}' for v in r['demonstrator_r'])} | "
