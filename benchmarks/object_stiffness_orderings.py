@@ -28,6 +28,10 @@ planned palm approaches the object from the side (the approach, palm -> the cont
 centroid, within 45 deg of horizontal) or from the top (within 45 deg of straight down), the
 grasp that the seed's Fig. 5 calls so; the seed found is the demonstration's ``grasp_seed``.
 
+Measured (2 demonstrations of 6 s each, 2026-12-23): 1 of the 8 blocks recovered (the
+screwdriver side's rotations); the learned orderings are the grasp's (slip, rolling and the
+grasp springs in series with the object impedance), not the demonstrator's (NOTES).
+
     python benchmarks/object_stiffness_orderings.py [--n 2] [--seconds 6] [--workers 2]
         [--cases glass cup screwdriver_side screwdriver_top] [--keep DIR] [--json out.json]
 """
