@@ -22,9 +22,7 @@ in, clockwise seen from above, is negative yaw and negative tz).
 """
 from __future__ import annotations
 
-import json
 import math
-import os
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -33,10 +31,10 @@ from typing import Any
 import numpy as np
 
 from knowexec.knowledge.demos import Demonstration, write_demonstration
-from knowexec.transforms import matrix_to_rpy
-from knowexec.world.tracker import PoseTracker, TrackerParams, quaternion_xyzw_to_matrix
+from knowexec.world.tracker import PoseTracker, TrackerParams
 
-from .demos import TEACHER_TRUTH, DemoRequest, DemoSetupError, DemoSummary, demo_folders
+from .demos import DemoRequest, DemoSetupError, DemoSummary, demo_folders, write_truth
+from .hand_demos import fingertip_wrench, tracked_channels
 
 TASK = "bulb_replacement"
 
@@ -154,28 +152,10 @@ def demonstrate_bulb(world: Any, schedule: TeacherSchedule, params: BulbTeacherP
                          bool(world.object.home()), prim.turn, float(world.t))
 
 
-def fingertip_wrench(obs: Any, origin: np.ndarray) -> np.ndarray:
-    """The fingertips' contact forces on the held object (an observation's), summed, and their
-    torque about ``origin`` (world frame; N, N m)."""
-    force, torque = np.zeros(3), np.zeros(3)
-    for tip in obs.hand.fingertips.values():
-        if not tip.contact:
-            continue
-        f = -np.asarray(tip.force, dtype=float)          # the fingertip's force on the object
-        force += f
-        torque += np.cross(np.asarray(tip.contact_point, dtype=float) - origin, f)
-    return np.concatenate([force, torque])
-
-
 def to_demonstration(rec: BulbRecording, *, name: str, seed: int, bulb: Any,
                      params: BulbTeacherParams) -> Demonstration:
     """The tracked bulb and the fingertips' wrench in the open format (lost samples dropped)."""
-    ok = np.isfinite(rec.rows).all(axis=1)
-    rows, wrench = rec.rows[ok], rec.wrench[ok]
-    if len(rows) < 2:
-        raise DemoSetupError(f"{name}: the tracker kept {len(rows)} sample(s)")
-    rpy = np.unwrap(np.array([matrix_to_rpy(quaternion_xyzw_to_matrix(r[4:8])) for r in rows]), axis=0)
-    data = np.column_stack([rows[:, 1:4], rpy, wrench])
+    t, data, lost = tracked_channels(rec.rows, rec.wrench, name)
     meta = {"task": TASK, "frame": "base", "source": "simulated bulb demonstration", "seed": seed,
             "notes": "knowexec's simulated demonstrator turns an E27 bulb into its socket with the index and "
                      "thumb of the Allegro hand (DART), regrasping every turn; x..yaw are the bulb's pose as an "
@@ -184,23 +164,18 @@ def to_demonstration(rec: BulbRecording, *, name: str, seed: int, bulb: Any,
                      "torque about the bulb's origin on the socket's axis (N m)",
             "world": {"bulb": {k: getattr(bulb, k) for k in ("pitch", "start_turns", "friction_torque",
                                                               "seat_torque", "break_phase")},
-                      "tracker": asdict(params.tracker), "rows_lost": int((~ok).sum()), "home": rec.home,
+                      "tracker": asdict(params.tracker), "rows_lost": lost, "home": rec.home,
                       "turns": rec.turns}}
-    return Demonstration(t=rows[:, 0] - rows[0, 0], data=data, rate_hz=params.tracker.rate, metadata=meta,
+    return Demonstration(t=t, data=data, rate_hz=params.tracker.rate, metadata=meta,
                          name=name)
 
 
-def write_truth(folder: Path, schedule: TeacherSchedule, params: BulbTeacherParams, seed: int) -> Path:
+def write_teacher_truth(folder: Path, schedule: TeacherSchedule, params: BulbTeacherParams, seed: int) -> Path:
     """``ground_truth/teacher.json``: the demonstrator's schedule (what the learner must find)."""
-    path = folder / TEACHER_TRUTH
-    path.parent.mkdir(parents=True, exist_ok=True)
-    truth = {"seed": seed, "units": {"stiffness": "N m/rad", "grasp_stiffness": "N/m"}, **asdict(schedule),
-             "stiffness_home": schedule.stiffness_at(1.0), "steps_per_turn": params.steps_per_turn,
-             "turn_angle": params.turn_angle}
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(truth, indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return write_truth(folder, {
+        "seed": seed, "units": {"stiffness": "N m/rad", "grasp_stiffness": "N/m"}, **asdict(schedule),
+        "stiffness_home": schedule.stiffness_at(1.0), "steps_per_turn": params.steps_per_turn,
+        "turn_angle": params.turn_angle})
 
 
 def record_bulb_demos(request: DemoRequest, params: BulbTeacherParams | None = None) -> list[DemoSummary]:
@@ -234,7 +209,7 @@ def record_bulb_demos(request: DemoRequest, params: BulbTeacherParams | None = N
         rec = demonstrate_bulb(world, schedule, params, seed, say=request.say)
         demo = to_demonstration(rec, name=folder.name, seed=seed, bulb=bulb, params=params)
         write_demonstration(folder, demo, overwrite=request.overwrite)
-        write_truth(folder, schedule, params, seed)
+        write_teacher_truth(folder, schedule, params, seed)
         out.append(DemoSummary(folder, {
             "demonstration": str(folder), "samples": str(len(demo.t)), "turns": str(rec.turns),
             "home": "yes" if rec.home else "NO", "k_0 N m/rad": f"{schedule.stiffness:.3f}",

@@ -247,11 +247,16 @@ def record(request: DemoRequest) -> list[DemoSummary]:
 def write_teacher_truth(folder: Path, teacher: TeacherParams, *, seed: int) -> Path:
     """``ground_truth/teacher.json``: the teacher's settings (its rolling axis, target area,
     pace, style) and seed, written atomically (a temporary file renamed into place)."""
+    return write_truth(folder, {"roll_axis": teacher.roll_axis, "seed": seed, "teacher": asdict(teacher)})
+
+
+def write_truth(folder: Path, truth: dict[str, Any]) -> Path:
+    """``folder/ground_truth/teacher.json``: what a simulated teacher did (what the learner must
+    find), written atomically (a temporary file renamed into place)."""
     path = folder / TEACHER_TRUTH
     path.parent.mkdir(parents=True, exist_ok=True)
-    settings = {"roll_axis": teacher.roll_axis, "seed": seed, "teacher": asdict(teacher)}
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
+    tmp.write_text(json.dumps(truth, indent=2, default=float) + "\n", encoding="utf-8")
     os.replace(tmp, path)
     return path
 

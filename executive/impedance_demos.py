@@ -38,8 +38,6 @@ of this record).
 """
 from __future__ import annotations
 
-import json
-import os
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -48,10 +46,10 @@ from typing import Any
 import numpy as np
 
 from knowexec.knowledge.demos import Demonstration, write_demonstration
-from knowexec.transforms import matrix_to_rpy
-from knowexec.world.tracker import PoseTracker, TrackerParams, quaternion_xyzw_to_matrix
+from knowexec.world.tracker import PoseTracker, TrackerParams
 
-from .demos import TEACHER_TRUTH, DemoRequest, DemoSetupError, DemoSummary, demo_folders
+from .demos import DemoRequest, DemoSetupError, DemoSummary, demo_folders, write_truth
+from .hand_demos import fingertip_wrench, tracked_channels
 
 #: The glass's demonstrator: stiffest along the object's y, then z, then x (Fig. 6's ordering),
 #: strong enough to carry 150 g on fingertips (N/m; N m/rad).
@@ -143,7 +141,7 @@ class _TrackedWorld:
             row = self._tracker.sample(t, pose)
             if row is not None:
                 self.rows.append(row)
-                self.wrenches.append(_fingertip_wrench(obs, pose[:3, 3]))
+                self.wrenches.append(fingertip_wrench(obs, pose[:3, 3]))
         return obs
 
 
@@ -227,49 +225,27 @@ def perturb_held_object(params: PerturbationDemoParams, seed: int, *, say=lambda
                                  float(result.sim_time), grasp)
 
 
-def _fingertip_wrench(obs: Any, origin: np.ndarray) -> np.ndarray:
-    """The fingertips' contact forces on the object (an observation's), summed, and their
-    torque about ``origin``."""
-    force, torque = np.zeros(3), np.zeros(3)
-    for tip in obs.hand.fingertips.values():
-        if not tip.contact:
-            continue
-        f = -np.asarray(tip.force, dtype=float)          # the fingertip's force on the object
-        force += f
-        torque += np.cross(np.asarray(tip.contact_point, dtype=float) - origin, f)
-    return np.concatenate([force, torque])
-
-
 def to_demonstration(rec: PerturbationRecording, *, name: str, task: str, seed: int,
                      params: PerturbationDemoParams) -> Demonstration:
     """The tracked poses and the fingertips' wrench in the open format (lost samples dropped)."""
-    ok = np.isfinite(rec.rows).all(axis=1)
-    rows, wrench = rec.rows[ok], rec.wrench[ok]
-    if len(rows) < 2:
-        raise DemoSetupError(f"{name}: the tracker kept {len(rows)} sample(s); record longer")
-    rpy = np.unwrap(np.array([matrix_to_rpy(quaternion_xyzw_to_matrix(r[4:8])) for r in rows]), axis=0)
-    data = np.column_stack([rows[:, 1:4], rpy, wrench])
+    t, data, lost = tracked_channels(rec.rows, rec.wrench, name)
     meta = {"task": task, "frame": "base", "source": "simulated perturbation demonstration", "seed": seed,
             "notes": "knowexec's simulated demonstrator holds the object in the Allegro hand (DART) while a "
                      "second person pushes and twists it; x..yaw are the object's pose as an OptiTrack-like "
                      "tracker samples it (240 Hz, lost samples are missing rows), fx..tz the fingertips' "
                      "contact forces on the object summed (N) and their torque about its origin (N m)",
-            "world": {"object": params.object, "tracker": asdict(params.tracker), "rows_lost": int((~ok).sum()),
+            "world": {"object": params.object, "tracker": asdict(params.tracker), "rows_lost": lost,
                       "dropped": rec.dropped, "grasp": rec.grasp}}
-    return Demonstration(t=rows[:, 0] - rows[0, 0], data=data, rate_hz=params.tracker.rate, metadata=meta,
+    return Demonstration(t=t, data=data, rate_hz=params.tracker.rate, metadata=meta,
                          name=name)
 
 
-def write_truth(folder: Path, params: PerturbationDemoParams, rec: PerturbationRecording, seed: int) -> Path:
+def write_teacher_truth(folder: Path, params: PerturbationDemoParams, rec: PerturbationRecording,
+                        seed: int) -> Path:
     """``ground_truth/teacher.json``: the demonstrator's stiffness and the perturbation events."""
-    path = folder / TEACHER_TRUTH
-    path.parent.mkdir(parents=True, exist_ok=True)
-    truth = {"seed": seed, "object": params.object, "object_stiffness": list(params.object_stiffness),
-             "rotational_stiffness": list(params.rotational_stiffness), "events": rec.events}
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(truth, indent=2, default=float) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return write_truth(folder, {"seed": seed, "object": params.object,
+                                "object_stiffness": list(params.object_stiffness),
+                                "rotational_stiffness": list(params.rotational_stiffness), "events": rec.events})
 
 
 def record_perturbation_demos(request: DemoRequest, params: PerturbationDemoParams | None = None) -> list[DemoSummary]:
@@ -293,7 +269,7 @@ def record_perturbation_demos(request: DemoRequest, params: PerturbationDemoPara
         rec = perturb_held_object(params, seed, say=request.say)
         demo = to_demonstration(rec, name=folder.name, task=request.task, seed=seed, params=params)
         write_demonstration(folder, demo, overwrite=request.overwrite)
-        write_truth(folder, params, rec, seed)
+        write_teacher_truth(folder, params, rec, seed)
         spread = 1e3 * np.nanstd(rec.rows[:, 1:4], axis=0)
         out.append(DemoSummary(folder, {
             "demonstration": str(folder), "samples": str(len(demo.t)),
