@@ -126,7 +126,7 @@ def test_primitive_interface_and_internals():
 
 def test_registry_and_argument_errors():
     assert set(PRIMITIVES) == {"open_drawer", "close_drawer", "cds_motion", "hfts_grasp", "hand_move", "object_impedance",
-                               "grasp_hold"}
+                               "grasp_hold", "bulb_turn"}
     with pytest.raises(ValueError, match="open_drawer"):
         make_primitive("open_door", axis=(1, 0, 0))
     with pytest.raises(ValueError, match="known cases"):
