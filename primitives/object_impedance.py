@@ -48,13 +48,14 @@ log-likelihood's gradient (the way back in), s the ramp from 0 deep inside to 1 
 2-sigma boundary; the translational and rotational blocks of that 6x6 K' are the gains of
 eq. 4 (their cross terms dropped: each diagonal block of a PSD matrix is PSD). The instance
 then also reports ``obj_dx..obj_dyaw`` (mm, deg) and ``workspace_s``. Measured on the glass
-(tests/executive/test_robust_grasp_workspace.py, one push and one twist, the same seed): the
-log-likelihood's deficit below the threshold summed over the samples is 14 % smaller with
-gain 1 than with 0 (25.5e3 against 29.8e3) while the share of samples outside stays 50 %:
-the glass slips in the fingertips (mm, degrees about its stem) and the controller, which
-holds the fingertips' frame, cannot undo a slip, so after the first pushes the object sits
-outside the tight demonstrated workspace and s stays at 1 (eq. 10 then acts as a doubled
-stiffness along one direction). In ``benchmarks/robust_grasp.py`` (50 perturbations) it
+(tests/executive/test_impedance_demos.py: the workspace learned from one 3 s demonstration, one
+push and one twist the demonstration never had): the log-likelihood's deficit below the
+threshold summed over the samples is 71 % smaller with gain 1 than with 0 (163e3 against
+560e3), the share of samples outside 72 % against 95 %. Outside is still most of the run: the
+glass slips in the fingertips (mm, degrees about its stem) and the controller, which holds the
+fingertips' frame, cannot undo a slip, so after a push the object sits outside the tight
+demonstrated workspace and s stays near 1 (eq. 10 then acts as a doubled stiffness along one
+direction). In ``benchmarks/robust_grasp.py`` (50 perturbations) it
 survives 43/50 against 44/50 without it: no gain in survival.
 
 A fingertip here is its sphere's centre (the model's fingertip), not the contact point the
