@@ -507,6 +507,19 @@ class ObjectImpedance:
     def internals(self) -> dict[str, float]:
         return self._internals
 
+    def progress_text(self) -> str:
+        """The live line: each grasp spring's force (eq. 5) and, in the object's frame, how far
+        the held object is from its workspace reference (eq. 10's s)."""
+        s = self.state
+        dist = self.start_distances if s is None else s.distances
+        springs = ", ".join(f"{f:.2f}" for f in np.atleast_1d(self.stiffness * (dist - self.rest)))
+        line = f"grasp springs ({springs}) N"
+        d = getattr(self, "_disp", None)
+        if self.params.stiffness_frame == "object" and d is not None and np.isfinite(d).all():
+            line += (f"  held object {1e3 * np.linalg.norm(d[:3]):5.1f} mm, {np.linalg.norm(d[3:]):5.1f} deg "
+                     f"from its reference, workspace s {getattr(self, '_ramp', 0.0):.2f}")
+        return line
+
     def terminate(self, status: str) -> None:
         self.status = status
 

@@ -162,7 +162,7 @@ def _hold(can_grasp, k: float) -> dict:
     return dict(rise=np.array(rise), norms=np.array(norms), contacts=np.array(contacts), sensed=forces,
                 commanded=(s.spring + s.manipulation) @ rot.T, distances=s.distances, rest=prim.rest.copy(),
                 start=prim.start_distances.copy(), torques=s.torques, internals=prim.internals(),
-                weight=obj.total_mass * 9.81)
+                weight=obj.total_mass * 9.81, progress=prim.progress_text())
 
 
 @pytest.fixture(scope="module")
@@ -179,6 +179,8 @@ def test_the_controller_holds_the_lifted_can_for_2_s(holds, k):
     assert h["rise"].min() > 0.8 * LIFT                              # it came up with the palm
     assert np.ptp(h["rise"]) < 0.005                                 # and stayed there 2 s
     assert np.abs(h["torques"]).max() < 0.7                          # no joint at its cap
+    springs = [h["internals"][f"spring{i}"] for i in (1, 2, 3)]
+    assert h["progress"] == "grasp springs (" + ", ".join(f"{f:.2f}" for f in springs) + ") N"   # the live line
 
 
 def test_the_contact_forces_grow_with_k(holds):
