@@ -27,6 +27,7 @@ import math
 import sys
 import tempfile
 import time
+from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from multiprocessing import get_context
@@ -146,11 +147,20 @@ def main(argv: list[str] | None = None) -> int:
         conditions["constant upper bound"] = (f"rotational_stiffness={kmax}",)
     jobs = [(str(learned), name, ov, args.seed + i, args.turns) for name, ov in conditions.items()
             for i in range(args.trials)]
+    def progress(done: Iterable[dict]) -> list[dict]:
+        out = []
+        for r in done:
+            out.append(r)
+            print(f"[{len(out)}/{len(jobs)}] {r['condition']}, bulb {r['seed']}: phi {r['phi']:.3f} after "
+                  f"{r['turns']:.0f} turns, slip at phi {r['phi_slip']:.3f} ({r['wall_s']:.0f} s)",
+                  file=sys.stderr, flush=True)
+        return out
+
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
-            results = list(pool.map(trial, jobs))
+            results = progress(pool.map(trial, jobs))
     else:
-        results = [trial(j) for j in jobs]
+        results = progress(trial(j) for j in jobs)
     print(f"\n## Algorithm 1 on {args.trials} bulbs ({args.turns:g} turns out; in = within "
           f"{args.home_tolerance:g} turn of the seat)\n")
     summary = []
