@@ -91,7 +91,10 @@ at phi 0.97 (0.105 N m over it: both fingertips reach 1.27, the pyramid's corner
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -525,7 +528,8 @@ class BulbSocketWorld(GraspTableWorld):
         # the friction cone (module doc); PGS keeps it in (measured: 0.75 and 0.89 against mu 0.9)
         pgs = solver.getSecondaryBoxedLcpSolver()
         if pgs is not None:
-            solver.setBoxedLcpSolver(pgs)
+            with _native_stderr_silenced():     # DART warns "same as the secondary ... Ignoring", then sets it
+                solver.setBoxedLcpSolver(pgs)
 
     def _add_table(self, dart: Any) -> None:
         super()._add_table(dart)
@@ -640,3 +644,19 @@ def fingertip_contact_forces(world: GraspTableWorld) -> np.ndarray:
     frames = contact_frames(world)
     _, force = world.fingertip_contacts()
     return np.einsum("fji,fj->fi", frames, force)                # R^T f per fingertip
+
+
+@contextlib.contextmanager
+def _native_stderr_silenced():
+    """File descriptor 2 to /dev/null for the block: DART's C++ warnings bypass Python's
+    ``sys.stderr`` (``setBoxedLcpSolver`` with the secondary solver warns that it ignores the
+    request, yet sets it: ``getBoxedLcpSolver().getType()`` is then PGS)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)

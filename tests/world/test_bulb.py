@@ -316,3 +316,15 @@ def test_the_threads_grease_slows_a_turning_bulb_to_its_viscous_speed():
         bulb_params(SimpleNamespace(**{**vars(spec), "extra": {"thread": 3}}))
     with pytest.raises(BulbError, match="thread_damping"):
         BulbParams(thread_damping=-1.0)
+
+
+def test_the_contact_solver_is_pgs_and_building_the_world_prints_nothing(capfd):
+    world = BulbSocketWorld(bulb=BULB)
+    solver = world._world.getConstraintSolver()
+    assert solver.getBoxedLcpSolver().getType() == "PgsBoxedLcpSolver"
+    out, err = capfd.readouterr()
+    assert "LCP" not in err and "Warning" not in err, err
+    import sys
+
+    print("still here", file=sys.stderr)              # fd 2 is given back
+    assert "still here" in capfd.readouterr().err
