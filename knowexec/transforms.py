@@ -165,6 +165,14 @@ def rotation_error(r_desired: np.ndarray, r: np.ndarray) -> np.ndarray:
     return theta * axis
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (..., 3) arrays: np.cross's overhead (~20 us a call) dominates at this
+    size in the controllers' 1 ms loops and the planner's inner loop."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 # ----------------------------------------------------------------------------- conversions
 
 def rpy_to_matrix(rpy: Any) -> np.ndarray:

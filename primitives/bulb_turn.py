@@ -48,6 +48,7 @@ from scipy.spatial.transform import Rotation
 
 from knowexec.primitives.base import HAND_JOINTS, ResolvedSegment
 from knowexec.primitives.object_impedance import fingertips_and_jacobians, stacked_chains
+from knowexec.transforms import cross3
 from knowexec.world.interface import Command, Observation, Panel
 
 FINGER_NAMES = ("index", "middle", "thumb")
@@ -146,7 +147,7 @@ def pinch_angle(u0: np.ndarray, u: np.ndarray, axis: np.ndarray) -> float:
     (both projected across the axis; right-handed)."""
     a = axis
     p0, p = u0 - (u0 @ a) * a, u - (u @ a) * a
-    return math.atan2(float(np.cross(p0, p) @ a), float(p0 @ p))
+    return math.atan2(float(cross3(p0, p) @ a), float(p0 @ p))
 
 
 def turning_forces(tips: np.ndarray, axis: np.ndarray, torque: float) -> np.ndarray:
@@ -154,7 +155,7 @@ def turning_forces(tips: np.ndarray, axis: np.ndarray, torque: float) -> np.ndar
     ``torque`` about ``axis`` and whose sum is zero: ``f_i = tau (a x r_i) / sum |r_i|^2``."""
     r = tips - tips.mean(axis=0)
     r = r - np.outer(r @ axis, axis)                       # across the axis
-    return torque * np.cross(axis, r) / max(float(np.einsum("ij,ij->", r, r)), 1e-12)
+    return torque * cross3(axis, r) / max(float(np.einsum("ij,ij->", r, r)), 1e-12)
 
 
 def null_space_posture(jacobian: np.ndarray, torque: np.ndarray) -> np.ndarray:
@@ -346,7 +347,7 @@ class BulbTurn:
         u, du = pair[1] - pair[0], v[1] - v[0]
         self._theta = pinch_angle(self._u0, u, self._axis)
         across = u - (u @ self._axis) * self._axis
-        rate = float(np.cross(across, du) @ self._axis) / max(float(across @ across), 1e-12)
+        rate = float(cross3(across, du) @ self._axis) / max(float(across @ across), 1e-12)
         self._torque = self.k_vf * (self._theta_ref - self._theta) - p.rotational_damping * rate  # eq. 4, k_ry row
         mid = pair.mean(axis=0)
         dp = mid[None, :] - pair

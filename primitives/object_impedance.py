@@ -72,7 +72,7 @@ import numba
 import numpy as np
 
 from knowexec.primitives.base import HAND_JOINTS, ResolvedSegment
-from knowexec.transforms import matrix_to_rpy, rotation_error
+from knowexec.transforms import cross3, matrix_to_rpy, rotation_error
 from knowexec.world.interface import Command, Observation, Panel
 
 N_TIPS = 3
@@ -118,12 +118,12 @@ def virtual_frame(tips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if nx < 1e-9:
         raise ObjectImpedanceError("virtual_frame: fingertips 1 and 3 coincide; the frame's x axis is undefined")
     vx = x / nx                                                 # eq. 17
-    z = _cross(p[1] - p[0], vx)
+    z = cross3(p[1] - p[0], vx)
     nz = float(np.linalg.norm(z))
     if nz < 1e-9 * max(1.0, nx):
         raise ObjectImpedanceError("virtual_frame: the three fingertips are collinear; the frame's z axis is undefined")
     vz = z / nz
-    vy = _cross(vz, vx)
+    vy = cross3(vz, vx)
     return origin, np.column_stack([vx, vy, vz])
 
 
@@ -162,7 +162,7 @@ def vf_angular_velocity(tips: np.ndarray, tip_velocities: np.ndarray) -> np.ndar
     """(3,) the VF's angular velocity: the rigid motion's least squares, A omega = sum r_i x r_i_dot."""
     p, v = np.asarray(tips), np.asarray(tip_velocities)
     r, dr = p - p.mean(axis=0), v - v.mean(axis=0)
-    return np.linalg.solve(_spread_matrix(r), _cross(r, dr).sum(axis=0))
+    return np.linalg.solve(_spread_matrix(r), cross3(r, dr).sum(axis=0))
 
 
 def distribute_wrench(tips: np.ndarray, force: np.ndarray, torque: np.ndarray) -> np.ndarray:
@@ -171,7 +171,7 @@ def distribute_wrench(tips: np.ndarray, force: np.ndarray, torque: np.ndarray) -
     p = np.asarray(tips)
     r = p - p.mean(axis=0)
     lam = np.linalg.solve(_spread_matrix(r), np.asarray(torque, dtype=float))
-    return np.asarray(force, dtype=float)[None, :] / N_TIPS + _cross(lam[None, :], r)
+    return np.asarray(force, dtype=float)[None, :] / N_TIPS + cross3(lam[None, :], r)
 
 
 @numba.njit(cache=True)
@@ -230,13 +230,6 @@ def fingertips_and_jacobians(model: Any, q: np.ndarray,
     jac = np.empty((origins.shape[0], 3, 4))
     _chain_kinematics(np.ascontiguousarray(q, dtype=float), origins, axes, tip_offsets, tips, jac)
     return tips, jac
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b of (..., 3) arrays (np.cross costs ~20 us a call in the 1 ms loop)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def finger_torques(jacobians: np.ndarray, forces: np.ndarray) -> np.ndarray:

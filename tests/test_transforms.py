@@ -12,6 +12,7 @@ from knowexec.transforms import (
     RIGID_TOL,
     as_rigid,
     as_rotation,
+    cross3,
     is_identity_rotation,
     matrix_to_rpy,
     quaternion_to_rpy,
@@ -171,3 +172,11 @@ def test_best_fit_transform_recovers_a_rigid_motion_and_honours_the_weights():
     assert np.allclose(best_fit_transform(src, moved, w), t, atol=1e-9)
     mirrored = src * np.array([1.0, 1.0, -1.0])        # no rotation maps a set onto its mirror image
     assert np.linalg.det(best_fit_transform(src, mirrored)[:3, :3]) == pytest.approx(1.0)
+
+
+def test_cross3_is_numpys_cross_row_wise():
+    rng = np.random.default_rng(0)
+    for shape in [(3,), (5, 3), (2, 4, 3)]:
+        a, b = rng.normal(size=shape), rng.normal(size=shape)
+        np.testing.assert_allclose(cross3(a, b), np.cross(a, b), rtol=0, atol=1e-15)
+        assert cross3(a, b).shape == shape

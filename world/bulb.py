@@ -428,7 +428,7 @@ class BulbBody(ObjectBody):
         force = np.zeros(3)
         force[:2] = -p.radial_stiffness * (com[:2] - self._axis_xy) - cr * v[:2]
         ct = 2.0 * p.damping_ratio * math.sqrt(p.tilt_stiffness * self._ixx)
-        torque = -p.tilt_stiffness * np.cross((0.0, 0.0, 1.0), rot[:, 2]) - ct * np.array([w[0], w[1], 0.0])
+        torque = -p.tilt_stiffness * np.array([-rot[1, 2], rot[0, 2], 0.0]) - ct * np.array([w[0], w[1], 0.0])  # z x a
         # the screw: e = z - z(theta), z(theta) = z_start - lead theta; its force along the axis and
         # the torque of the lead (virtual work: dU/dtheta = k e lead)
         cs = 2.0 * p.damping_ratio * math.sqrt(p.screw_stiffness * self._me)

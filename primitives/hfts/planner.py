@@ -56,7 +56,7 @@ from knowexec.primitives.hfts.graph import random_child, random_neighbour, rando
 from knowexec.primitives.hfts.hierarchy import BASE_PARTITIONS, BRANCHING, HFTS, HOP, LEAF_SIZE, build_hierarchy
 from knowexec.primitives.hfts.quality import DEFAULT_EDGES, DEFAULT_MU, fast_epsilon
 from knowexec.primitives.hfts.reachability import ReachabilityTable, contact_direction, contact_features_one
-from knowexec.transforms import best_fit_transform
+from knowexec.transforms import best_fit_transform, cross3
 from knowexec.world.allegro import hand_pose_for_contacts
 
 #: Weight alpha of the residual in theta = Q - alpha R (eq. 15; R in metres, Q dimensionless).
@@ -163,12 +163,6 @@ class ObjectCollider:
         return bool(np.any(np.all(np.abs(local) < half[None], axis=2)))
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for (..., 3) arrays (np.cross's overhead dominates at this size)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
 def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals: np.ndarray,
                          iterations: int = 20, damping: float = 0.01, pad_length: float | None = None,
                          pad_weight: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
@@ -198,8 +192,8 @@ def refine_configuration(hand_model, q: np.ndarray, points: np.ndarray, normals:
         pad = -normals @ pose[:3, :3]
         for f in range(3):
             axes = np.einsum("jab,jb->ja", frames[f, :4, :3, :3], chain_axes[f])    # joint axes, palm frame
-            jp = _cross(axes, c[f] - frames[f, :4, :3, 3]).T                      # d(centre)/dq
-            jd = pad_length * _cross(axes, u[f]).T                                # d(pad point - centre)/dq
+            jp = cross3(axes, c[f] - frames[f, :4, :3, 3]).T                      # d(centre)/dq
+            jd = pad_length * cross3(axes, u[f]).T                                # d(pad point - centre)/dq
             jm = np.vstack([jp, np.sqrt(pad_weight) * jd])
             e = np.concatenate([tgt[f] - c[f], np.sqrt(pad_weight) * pad_length * (pad[f] - u[f])])
             q[4 * f:4 * f + 4] += jm.T @ np.linalg.solve(jm @ jm.T + lam2 * np.eye(6), e)
