@@ -40,6 +40,7 @@ ROTATION_EXPECTED = f"a rotation matrix (orthonormal within {RIGID_TOL:g}, deter
 
 #: The rpy convention for scipy: lower-case axes are extrinsic (about the fixed base axes).
 _RPY_AXES = "xyz"
+_GIMBAL_SIN = 1.0 - 1e-6                # |sin(pitch)| past this: scipy's gimbal-lock convention
 
 
 # ----------------------------------------------------------------------------- checks
@@ -187,6 +188,11 @@ def matrix_to_rpy(r: Any) -> np.ndarray:
     roll, yaw in [-pi, pi], pitch in [-pi/2, pi/2] (continuity over a series is the
     caller's: ``np.unwrap``). At gimbal lock (pitch = +-pi/2) yaw is 0 (scipy's choice)."""
     m = np.asarray(r, dtype=float)
+    if m.shape == (3, 3) and abs(m[2, 0]) < _GIMBAL_SIN:
+        # one rotation, away from gimbal lock: the closed form (scipy's from_matrix costs ~0.3 ms
+        # a call, a third of the object impedance's tick); R[2,0] = -sin(pitch), R[2,1:] = cos(pitch) (sin, cos)(roll),
+        # R[:2,0] = cos(pitch) (cos, sin)(yaw)
+        return np.array([math.atan2(m[2, 1], m[2, 2]), math.asin(-m[2, 0]), math.atan2(m[1, 0], m[0, 0])])
     return _as_rpy(Rotation.from_matrix(m.reshape(-1, 3, 3))).reshape(m.shape[:-2] + (3,))
 
 

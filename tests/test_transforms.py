@@ -180,3 +180,14 @@ def test_cross3_is_numpys_cross_row_wise():
         a, b = rng.normal(size=shape), rng.normal(size=shape)
         np.testing.assert_allclose(cross3(a, b), np.cross(a, b), rtol=0, atol=1e-15)
         assert cross3(a, b).shape == shape
+
+
+def test_one_rotation_to_rpy_is_the_batchs_also_near_gimbal_lock():
+    from scipy.spatial.transform import Rotation
+
+    rs = Rotation.random(500, random_state=3).as_matrix()
+    rs = np.concatenate([rs, Rotation.from_euler("xyz", [[0.3, np.pi / 2 - 1e-7, 0.2], [0.3, -np.pi / 2 + 1e-4, -1.0],
+                                                         [0.0, np.pi / 2, 0.5]]).as_matrix()])
+    one = np.array([matrix_to_rpy(r) for r in rs])        # the closed form, scipy within 1e-6 of the lock
+    np.testing.assert_allclose(one, matrix_to_rpy(rs), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rpy_to_matrix(one[:500]), rs[:500], rtol=0, atol=1e-12)   # away from the lock
