@@ -17,6 +17,16 @@ demonstrator's and Fig. 12, and Algorithm 1 with the learned stiffness against a
    thread; the world's own ``home`` is 0.01 rad). The slip's phi is the true phi when the
    primitive's first ``slip`` event came.
 
+Measured (2026-12-23, 10 demonstrations, 20 bulbs 0.5 turns out, 85 min on 2 cores shared
+with other runs): learned K(phi) flat 0.064 N m/rad to phi 0.84, upper bound 0.374; **in: learned 10/20, constant k_0
+0/20**. The ten the learned task screwed in are exactly the ten whose turns slipped (phi_slip
+0.80-0.85, median 0.83): a slip, then the four ramped turns, home within 0.005 turn. In the
+other ten no fingertip slipped: the weak k_0 stalls the pinch against the rising thread
+(phi 0.82-0.87) inside the friction cone, Algorithm 1 never ramps and gives up after
+``max_turns`` (the failure said). With k held at k_0 the same ten slip at the same phi
+(the runs are the same until then) and the ramped grasp gain alone turns none of them home
+(final phi 0.80-0.87).
+
     python benchmarks/bulb_replacement.py --demos 10 --trials 20 --workers 2 --figure fig12.png
 """
 from __future__ import annotations
