@@ -12,7 +12,7 @@ demonstrator's and Fig. 12, and Algorithm 1 with the learned stiffness against a
    ``run_task`` with ``--set``-style overrides for the other conditions:
    *learned* (Algorithm 1 as learned: k_0 before the slip, ramped to the learned upper bound
    after it), *constant k_0* (``rotational_stiffness_max = k_0``: no stiffness ramp; the grasp
-   gain still ramps), and with ``--stiff`` *constant upper bound*. A bulb is **in** when it
+   gain still ramps), *constant upper bound* (``--conditions``). A bulb is **in** when it
    ends within ``--home-tolerance`` turns of its seat (default 0.02 turn = 7.2 deg, 0.07 mm of
    thread; the world's own ``home`` is 0.01 rad). The slip's phi is the true phi when the
    primitive's first ``slip`` event came.
@@ -106,9 +106,13 @@ def trial(args: tuple) -> dict:
     phi_slip = math.nan
     if slips:
         phi_slip = float(np.interp(slips[0].t, col["t"], col["true_bulb_phi"]))
+    ramps = [e for e in result.trace.events if e.kind == "stiffness"]       # what started the ramp: slip or stall
+    phi_ramp = float(np.interp(ramps[0].t, col["t"], col["true_bulb_phi"])) if ramps else math.nan
+    cause = ramps[0].data.get("cause", "slip") if ramps else "none"
     out = result.outcome
     return {"condition": condition, "seed": seed, "status": result.status, "phi": float(out["phi"]),
-            "turns_left": float(out["turns_left"]), "phi_slip": phi_slip, "turns": float(col["turn"][-1]),
+            "turns_left": float(out["turns_left"]), "phi_slip": phi_slip, "phi_ramp": phi_ramp,
+            "ramp_cause": cause, "turns": float(col["turn"][-1]),
             "sim_s": result.sim_time, "wall_s": time.perf_counter() - wall0}
 
 
@@ -128,14 +132,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=20, help="bulbs per condition (default 20)")
     ap.add_argument("--turns", type=float, default=0.5, help="turns out each trial's bulb starts (default 0.5)")
     ap.add_argument("--home-tolerance", type=float, default=0.02, help="turns from the seat that count as in")
-    ap.add_argument("--stiff", action="store_true", help="also run the constant upper-bound stiffness")
+    ap.add_argument("--conditions", nargs="+", default=["learned, slip only", "learned, stall trigger", "constant k_0"],
+                    choices=["learned, slip only", "learned, stall trigger", "constant k_0", "constant upper bound"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--figure", type=Path, default=None, help="Fig. 12b: every demonstration's learned K(phi)")
     ap.add_argument("--json", type=Path, default=None, help="write every row here")
     args = ap.parse_args(argv)
 
-    work = Path(tempfile.mkdtemp(prefix="bulb_bench_"))
+    work = Path(tempfile.mkdtemp(prefix="bulb_bench_"))      # kept: rerun the trials with --learned WORK/learned
     rows: list[dict] = []
     if args.learned is None:
         learned, rows = learn(args.demos, args.seed, work, args.from_demos)
@@ -145,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.figure:
             plot_fig12(rows, args.figure)
             print(f"\nwrote {args.figure}")
+        print(f"\nthe demonstrations and the learned task are kept in {work} (trials again: --learned "
+              f"{work / 'learned'})")
     else:
         learned = args.learned
     import yaml
@@ -152,9 +159,13 @@ def main(argv: list[str] | None = None) -> int:
     params = spec["segments"][0]["parameters"]
     k0, kmax = params["rotational_stiffness"], params["rotational_stiffness_max"]
     print(f"\nlearned task: k_0 {k0:.4f}, upper bound {kmax:.4f} N m/rad (the bulb's frame)")
-    conditions = {"learned K(phi)": (), "constant k_0": (f"rotational_stiffness_max={k0}",)}
-    if args.stiff:
-        conditions["constant upper bound"] = (f"rotational_stiffness={kmax}",)
+    from knowexec.executive.learn_bulb import STALL_RATIO
+
+    every = {"learned, slip only": ("stall_ratio=0",),                       # Algorithm 1 as the seed writes it
+             "learned, stall trigger": (f"stall_ratio={STALL_RATIO}",),      # what the learned task now runs
+             "constant k_0": (f"rotational_stiffness_max={k0}", "stall_ratio=0"),
+             "constant upper bound": (f"rotational_stiffness={kmax}", "stall_ratio=0")}
+    conditions = {name: every[name] for name in args.conditions}
     jobs = [(str(learned), name, ov, args.seed + i, args.turns) for name, ov in conditions.items()
             for i in range(args.trials)]
     def progress(done: Iterable[dict]) -> list[dict]:
@@ -181,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
                         "mean final phi": float(np.mean([r["phi"] for r in rs])),
                         "slip phi (median)": float(np.nanmedian(slip)) if np.isfinite(slip).any() else math.nan,
                         "slipped": f"{int(np.isfinite(slip).sum())}/{len(rs)}",
+                        "ramp started by slip / stall": f"{sum(r['ramp_cause'] == 'slip' for r in rs)} / "
+                                                        f"{sum(r['ramp_cause'] == 'stall' for r in rs)}",
+                        "ramp phi (median)": float(np.nanmedian([r["phi_ramp"] for r in rs]))
+                        if any(np.isfinite(r["phi_ramp"]) for r in rs) else math.nan,
                         "mean turns": float(np.mean([r["turns"] for r in rs])),
                         "mean sim s": float(np.mean([r["sim_s"] for r in rs]))})
     print(table(summary, list(summary[0])))

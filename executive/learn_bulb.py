@@ -48,6 +48,8 @@ UPPER_PERCENTILE = 95.0         # of the windows past the break point: Fig. 12b'
 PHASE = "measured"              # phi of a window: its bulb's angle (Fig. 11: "the ratio between current rotational
                                 # angle and maximal rotational angle"); from x_r the break lands at 0.98 (NOTES)
 SEATED = 0.995                  # windows of a bulb this far in measure the seat, not the demonstrator
+STALL_RATIO = 0.5               # the learned task's stall trigger (bulb_turn): half the bulbs stall inside the
+                                # friction cone without a slip (benchmarks/bulb_replacement.py)
 
 
 def angle_and_torque(demo) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -104,7 +106,8 @@ def task_documents(name: str, k_flat: float, k_upper: float, model_file: str) ->
                 "output": {"type": "Stiffness", "dim": ["k", "x_r"]}}]}],
             "parameters": {"rotational_stiffness": round(k_flat, 5), "rotational_stiffness_max": round(k_upper, 5),
                            "stiffness_frame": "object", "grasp_stiffness": 50.0, "grasp_stiffness_step": 35.0,
-                           "turn_angle": 35.0, "turn_seconds": 1.0, "initial_turn": -12.0, "max_turns": 40},
+                           "turn_angle": 35.0, "turn_seconds": 1.0, "initial_turn": -12.0, "max_turns": 40,
+                           "stall_ratio": STALL_RATIO},
         }],
     }
     return [task]

@@ -105,6 +105,9 @@ class BulbTurnParameters:
     friction: float = 0.9                      # mu of the slip test (Fig. 14)
     slip_seconds: float = 0.005                # s the cone must be exceeded on end
     after_slip_turns: int = 4                  # Algorithm 1, line 4
+    stall_ratio: float = 0.0                   # > 0: a turn whose pinch turns less than this times the
+                                               # largest turn so far also starts the ramp (a stall inside
+                                               # the friction cone; not the seed's: 0 is Algorithm 1 as written)
     max_turns: int = 60                        # turns before the slip after which it gives up
     finger_damping: float = 0.005              # N m s/rad
     curl_gain: float = 2.0                     # N m/rad, the middle finger's PD holding its pre-shape
@@ -127,6 +130,8 @@ class BulbTurnParameters:
             raise ValueError(f"turn_axis needs 3 finite numbers, not all zero (world frame), got {list(self.turn_axis)}")
         if self.stiffness_frame not in STIFFNESS_FRAMES:
             raise ValueError(f"stiffness_frame must be one of {', '.join(STIFFNESS_FRAMES)}, got {self.stiffness_frame!r}")
+        if not 0.0 <= self.stall_ratio < 1.0:
+            raise ValueError(f"stall_ratio must be in [0, 1) (0: off, the seed's Algorithm 1), got {self.stall_ratio!r}")
         if self.reference_steps < 0:
             raise ValueError(f"reference_steps must be >= 0 (0: smooth), got {self.reference_steps}")
         if self.after_slip_turns < 0 or self.max_turns < 1:
@@ -261,6 +266,7 @@ class BulbTurn:
         self._pre = initial_grasp(hand.model, np.asarray(hand.q, dtype=float), self._axis,
                                   math.radians(self.params.initial_turn))                    # InitialGrasp()
         self.turn, self.after_slip, self.slipped = 0, 0, False
+        self._turned_most = 0.0                                           # the largest pinch turn so far (rad)
         self.done = self.gave_up = False
         self._ratios = np.full(2, np.nan)
         self._theta = self._theta_ref = self._torque = self._squeeze_mean = 0.0
@@ -276,6 +282,7 @@ class BulbTurn:
         self._rest = self.params.rest_fraction * np.linalg.norm(pair - pair.mean(axis=0), axis=1)
         self._over_since: float | None = None
         self._turn_slipped = False
+        self._turned = 0.0
 
     def update(self, obs: Observation) -> Command:
         p = self.params
@@ -300,6 +307,7 @@ class BulbTurn:
             if p.reference_steps:
                 s = min(1.0, math.floor(s * p.reference_steps + 1.0) / p.reference_steps)
             self._theta_ref = math.radians(p.turn_angle) * s
+            self._turned = max(self._turned, self._theta)
             self._ratios = friction_ratios(obs, ("index", "thumb"))
             over = bool(np.nan_to_num(self._ratios, nan=0.0).max() > p.friction)
             self._over_since = (self._over_since if self._over_since is not None else obs.t) if over else None
@@ -318,15 +326,28 @@ class BulbTurn:
         """The stiffness about the pinch line (N m/rad): k, or k rho^2 for an object-frame k."""
         return self.k * (self._rho ** 2 if self.params.stiffness_frame == "object" else 1.0)
 
+    def _stalled(self) -> bool:
+        """This turn's pinch turned less than ``stall_ratio`` times the largest turn so far (and
+        the event said): the bulb resists inside the friction cone, where no fingertip slips."""
+        r = self.params.stall_ratio
+        if r <= 0.0 or self._turned_most <= 0.0 or self._turned > r * self._turned_most:
+            return False
+        self._events.append(("stall", f"turn {self.turn}: the pinch turned {math.degrees(self._turned):.1f} deg, under "
+                             f"{r:g} x the largest turn ({math.degrees(self._turned_most):.1f} deg)",
+                             {"turn": self.turn, "turned": self._turned, "largest": self._turned_most}))
+        return True
+
     def _end_of_turn(self, obs: Observation) -> None:
         p = self.params
         self.turn += 1
         if self.slipped:
             self.after_slip += 1
-        elif self._turn_slipped:
+        elif self._turn_slipped or self._stalled():
             self.slipped = True
-            self._events.append(("stiffness", f"slip detected on turn {self.turn}: {p.after_slip_turns} more turns "
-                                 "with the stiffness and grasp gain ramped", {"turn": self.turn}))
+            cause = "slip" if self._turn_slipped else "stall"
+            self._events.append(("stiffness", f"{cause} detected on turn {self.turn}: {p.after_slip_turns} more turns "
+                                 "with the stiffness and grasp gain ramped", {"turn": self.turn, "cause": cause}))
+        self._turned_most = max(self._turned_most, self._turned)
         if self.slipped and self.after_slip >= p.after_slip_turns:
             self.phase, self.done = "done", True
             self._events.append(("done", f"Algorithm 1 done after {self.turn} turns", {"turns": self.turn}))

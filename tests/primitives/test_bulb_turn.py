@@ -130,3 +130,20 @@ def test_algorithm_1_turns_until_the_slip_then_screws_it_home_with_the_ramp():
     # the same grasp with the stiffness held at k_0: the ramp's grasp gain alone does not screw it in
     world_c, prim_c, _ = _run(BulbTurnParameters(**{**ALGORITHM_1, "rotational_stiffness_max": 0.2}))
     assert prim_c.done and world_c.object.phi < world.object.phi - 0.02
+
+
+def test_a_stall_starts_the_ramp_only_when_asked():
+    """``stall_ratio``: a turn whose pinch turned less than that share of the largest turn so far
+    counts as the trigger (an event says so); 0, the seed's Algorithm 1, never does."""
+    import math
+
+    with pytest.raises(ValueError, match="stall_ratio"):
+        BulbTurnParameters(stall_ratio=1.0)
+    for ratio, turned, stalls in ((0.0, 0.01, False), (0.5, 0.1, False), (0.5, 0.04, True)):
+        prim = BulbTurn(BulbTurnParameters(stall_ratio=ratio))
+        prim._events, prim.turn = [], 13
+        prim._turned_most, prim._turned = math.radians(8.4), turned       # rad: the free turns', this one's
+        assert prim._stalled() is stalls
+        assert [e[0] for e in prim._events] == (["stall"] if stalls else [])
+    prim._turned_most = 0.0                                              # no turn before: nothing to compare
+    assert prim._stalled() is False
