@@ -25,7 +25,10 @@ other ten no fingertip slipped: the weak k_0 stalls the pinch against the rising
 (phi 0.82-0.87) inside the friction cone, Algorithm 1 never ramps and gives up after
 ``max_turns`` (the failure said). With k held at k_0 the same ten slip at the same phi
 (the runs are the same until then) and the ramped grasp gain alone turns none of them home
-(final phi 0.80-0.87).
+(final phi 0.80-0.87). **With the stall trigger** (``bulb_turn``'s ``stall_ratio`` 0.5, what
+the learned task now writes; the same learned task and bulbs, ``--learned``): **20/20 in**,
+final phi 0.991-0.999, 18.9 turns and 32.6 s simulated on average (the stalled bulbs start the
+ramp at phi ~0.85; bulb 3: stall at 0.846, home 0.999).
 
     python benchmarks/bulb_replacement.py --demos 10 --trials 20 --workers 2 --figure fig12.png
 """

@@ -33,6 +33,12 @@ K_g0 + i grasp_stiffness_step`` (the seed's 12 + 2.5 i N/m). Then the algorithm 
 (signal ``done`` = 1; the task stops on it with ``signal_at_least``), or, if no turn slipped
 in ``max_turns``, it says so (signal ``gave_up`` = 1).
 
+**Stall** (not the seed's; ``stall_ratio`` > 0, the learned task's 0.5): a turn before the
+slip whose pinch turned less than ``stall_ratio`` times the largest turn so far starts the
+ramp too (event ``stall``). With the learned k_0 half the bulbs stall against the rising
+thread inside the friction cone, where no fingertip slips, and Algorithm 1 as written then
+turns at k_0 until it gives up (benchmarks/bulb_replacement.py).
+
 Units are SI (N m/rad; the seed writes N m/deg). The primitive never sees the bulb: only the
 hand's joints, its fingertips' contacts and forces.
 """
