@@ -95,8 +95,10 @@ def dough_views(demo: Any) -> list[Any]:
     return views
 
 
-def read_demonstrations(root: Path, say: Callable[[str], None]) -> list[Any]:
-    """Every demonstration folder under ``root``, with its images (at least two)."""
+def read_demonstrations(root: Path, say: Callable[[str], None], *, task: str = "dough_rolling",
+                        at_least: int = 2, images: bool = True) -> list[Any]:
+    """Every demonstration folder under ``root`` (at least ``at_least``; with their images when
+    ``images``), or one message naming ``--demos`` and how to record them for ``task``."""
     from knowexec.knowledge.demos import DemonstrationError
     from knowexec.knowledge.demos.folder import list_demonstrations, read_demonstration
 
@@ -104,13 +106,14 @@ def read_demonstrations(root: Path, say: Callable[[str], None]) -> list[Any]:
         folders = list_demonstrations(root)
     except DemonstrationError as exc:
         raise LearnError(f"--demos {root}: {exc}") from None
-    if len(folders) < 2:
-        raise LearnError(f"--demos {root}: {len(folders)} demonstration folder(s) found; learning needs at least 2 "
-                         "(record them with `knowexec demo record dough_rolling --n 3`)")
+    if len(folders) < at_least:
+        raise LearnError(f"--demos {root}: {len(folders)} demonstration folder(s) found; learning needs at least "
+                         f"{at_least} (record them with `knowexec demo record {task} --n 3`)")
     demos = []
     for folder in folders:
-        demos.append(read_demonstration(folder, load_images=True))
-        say(f"read {folder} ({demos[-1].n_samples} samples, {len(demos[-1].images)} images)")
+        demos.append(read_demonstration(folder, load_images=images))
+        shown = f", {len(demos[-1].images)} images" if images else ""
+        say(f"read {folder} ({demos[-1].n_samples} samples{shown})")
     return demos
 
 

@@ -114,19 +114,11 @@ def task_documents(name: str, k_flat: float, k_upper: float, model_file: str) ->
 
 
 def learn_bulb_replacement(request: LearnRequest) -> LearnOutcome:
-    from knowexec.knowledge.demos import DemonstrationError
-    from knowexec.knowledge.demos.folder import list_demonstrations, read_demonstration
+    from knowexec.executive.learn import read_demonstrations
     from knowexec.learners.variable_impedance import ImpedanceError, fit_phase_stiffness
 
     t0 = time.perf_counter()
-    try:
-        folders = list_demonstrations(request.demos)
-    except DemonstrationError as exc:
-        raise LearnError(f"--demos {request.demos}: {exc}") from None
-    if not folders:
-        raise LearnError(f"--demos {request.demos}: no demonstration folders; record them with "
-                         "`knowexec demo record bulb_replacement --n 3`")
-    demos = [read_demonstration(f) for f in folders]
+    demos = read_demonstrations(request.demos, lambda _: None, task="bulb_replacement", at_least=1, images=False)
     windows = []
     for d in demos:
         windows.append(demo_windows(d))

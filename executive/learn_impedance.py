@@ -185,20 +185,10 @@ def task_documents(name: str, k_t: np.ndarray, k_r: np.ndarray, hold: float = 20
 
 
 def learn_robust_grasp(request: LearnRequest) -> LearnOutcome:
-    from knowexec.knowledge.demos import DemonstrationError
-    from knowexec.knowledge.demos.folder import list_demonstrations, read_demonstration
+    from knowexec.executive.learn import read_demonstrations
 
     t0 = time.perf_counter()
-    try:
-        folders = list_demonstrations(request.demos)
-    except DemonstrationError as exc:
-        raise LearnError(f"--demos {request.demos}: {exc}") from None
-    if not folders:
-        raise LearnError(f"--demos {request.demos}: no demonstration folders; record them with "
-                         "`knowexec demo record robust_grasp_glass --n 3`")
-    demos = [read_demonstration(f) for f in folders]
-    for d in demos:
-        request.say(f"read {d.name} ({d.n_samples} tracked poses)")
+    demos = read_demonstrations(request.demos, request.say, task="robust_grasp_glass", at_least=1, images=False)
     demos = held_demos(demos, request.say)
     rs = pooled_stiffness(demos)
     k9_t, k9_r = scaled_diagonal(rs.K)

@@ -503,14 +503,12 @@ class ObjectImpedance:
     def progress_text(self) -> str:
         """The live line: each grasp spring's force (eq. 5) and, in the object's frame, how far
         the held object is from its workspace reference (eq. 10's s)."""
-        s = self.state
-        dist = self.start_distances if s is None else s.distances
-        springs = ", ".join(f"{f:.2f}" for f in np.atleast_1d(self.stiffness * (dist - self.rest)))
-        line = f"grasp springs ({springs}) N"
+        i = self._internals                                  # this tick's signals: nothing computed again
+        line = "grasp springs (" + ", ".join(f"{i[f'spring{n}']:.2f}" for n in range(1, 4)) + ") N"
         d = getattr(self, "_disp", None)
         if self.params.stiffness_frame == "object" and d is not None and np.isfinite(d).all():
             line += (f"  held object {1e3 * np.linalg.norm(d[:3]):5.1f} mm, {np.linalg.norm(d[3:]):5.1f} deg "
-                     f"from its reference, workspace s {getattr(self, '_ramp', 0.0):.2f}")
+                     f"from its reference, workspace s {i['workspace_s']:.2f}")
         return line
 
     def terminate(self, status: str) -> None:

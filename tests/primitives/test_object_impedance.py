@@ -179,7 +179,7 @@ def test_the_controller_holds_the_lifted_can_for_2_s(holds, k):
     assert h["rise"].min() > 0.8 * LIFT                              # it came up with the palm
     assert np.ptp(h["rise"]) < 0.005                                 # and stayed there 2 s
     assert np.abs(h["torques"]).max() < 0.7                          # no joint at its cap
-    springs = [h["internals"][f"spring{i}"] for i in (1, 2, 3)]
+    springs = k * (h["distances"] - h["rest"])                       # eq. 5's K_i (|dp_i| - L_i), from the state
     assert h["progress"] == "grasp springs (" + ", ".join(f"{f:.2f}" for f in springs) + ") N"   # the live line
 
 
